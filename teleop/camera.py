@@ -1,0 +1,40 @@
+"""The exocentric RGB camera, rendered offscreen with fast settings."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+
+def apply_fast_render_settings(model: mujoco.MjModel) -> None:
+    """No multisampling; shadows and reflections are switched off per render in :class:`SceneCamera`."""
+    model.vis.quality.offsamples = 0
+
+
+class SceneCamera:
+    """Renders one named camera to ``uint8`` RGB.
+
+    Args:
+        model: Compiled model (its offscreen buffer must be at least ``width x height``).
+        camera: Camera name.
+        height: Image height [px].
+        width: Image width [px].
+    """
+
+    def __init__(self, model: mujoco.MjModel, camera: str, height: int, width: int) -> None:
+        apply_fast_render_settings(model)
+        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        self.camera_id = model.camera(camera).id
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # visual geoms only
+        scene_flags = self.renderer.scene.flags
+        scene_flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        scene_flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """Return an ``(H, W, 3)`` ``uint8`` image of the current state."""
+        self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        return self.renderer.render().copy()
+
+    def close(self) -> None:
+        self.renderer.close()

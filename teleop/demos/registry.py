@@ -1,0 +1,24 @@
+"""Demonstrators by task name (a plain dict)."""
+
+from __future__ import annotations
+
+from teleop.demos.base import Demonstrator
+from teleop.demos.push import PushDemonstrator
+from teleop.errors import InvalidName
+
+DEMOS: dict[str, type[Demonstrator]] = {
+    "push": PushDemonstrator,
+}
+
+
+def modes(task: str) -> tuple[str, ...]:
+    """``success`` followed by the task demonstrator's failure modes."""
+    if task not in DEMOS:
+        raise InvalidName("demonstrator task", task, DEMOS)
+    return DEMOS[task].modes()
+
+
+def load(task: str, mode: str = "success", ctrl_dt: float = 1.0 / 30.0, seed: int = 0) -> Demonstrator:
+    if task not in DEMOS:
+        raise InvalidName("demonstrator task", task, DEMOS)
+    return DEMOS[task](mode=mode, ctrl_dt=ctrl_dt, seed=seed)

@@ -1,0 +1,237 @@
+"""SimEnv: the Panda + Allegro scene with a task; ``reset(seed) -> Frame``, ``step(action) -> Frame``."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from teleop import robot as rb
+from teleop.action import Action
+from teleop.camera import SceneCamera
+from teleop.config import require
+from teleop.errors import TeleopError
+from teleop.hand import HandController
+from teleop.ik import IKConfig, WristController
+from teleop.scene import SCENE_CAMERA, add_workspace
+from teleop.tactile import TactileConfig, TactileSensor
+from teleop.tasks import Task, load
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class EnvConfig:
+    """Simulation settings.
+
+    Attributes:
+        ctrl_dt: Control (and frame) period [s].
+        sim_dt: Physics time step [s].
+        camera_height: Scene camera image height [px].
+        camera_width: Scene camera image width [px].
+        camera_pos: Scene camera position, world frame [m].
+        camera_target: Point the scene camera looks at [m].
+        hand_close_time: Time for the hand to go from open to closed [s].
+        arm_noise: Std of the random offset added to the arm's home joints on reset [rad].
+        render_camera: Render the scene camera (off for fast headless rollouts).
+        render_tactile: Render tactile images (wrenches are always computed).
+        arm_visual: How the camera shows the Panda: ``"hull"`` (fast) or ``"mesh"`` (detailed).
+        menagerie_root: Optional Menagerie-shaped folder; ``None`` loads through mujoco_menagerie.
+    """
+
+    ctrl_dt: float = 1.0 / 30.0
+    sim_dt: float = 0.002
+    camera_height: int = 192
+    camera_width: int = 320
+    camera_pos: tuple[float, float, float] = (1.1, -0.55, 0.7)
+    camera_target: tuple[float, float, float] = (0.45, 0.0, 0.2)
+    hand_close_time: float = 0.6
+    arm_noise: float = 0.05
+    render_camera: bool = True
+    render_tactile: bool = True
+    arm_visual: str = "hull"
+    menagerie_root: Path | None = None
+    tactile: TactileConfig = field(default_factory=TactileConfig)
+    ik: IKConfig = field(default_factory=IKConfig)
+
+    def __post_init__(self) -> None:
+        require(
+            self.sim_dt > 0 and self.ctrl_dt >= self.sim_dt,
+            f"need 0 < sim_dt <= ctrl_dt, got sim_dt={self.sim_dt}, ctrl_dt={self.ctrl_dt}",
+        )
+        require(self.camera_height >= 16 and self.camera_width >= 16, "camera must be at least 16x16 px")
+        require(self.hand_close_time > 0, "hand_close_time must be > 0 [s]")
+
+
+@dataclass
+class Frame:
+    """Everything observed at one control step.
+
+    Attributes:
+        index: Control step since reset.
+        time: Simulated time since reset [s].
+        scene: Scene camera image ``uint8 (H, W, 3)`` (``None`` when not rendered).
+        tactile: Tactile image per finger ``uint8 (H, W, 3)``.
+        tactile_force: Per finger (normal, shear_x, shear_y), in finger order [N], ``(12,)``.
+        wrist_pos: Palm site position, world frame [m].
+        wrist_quat: Palm site orientation, wxyz.
+        hand_state: Hand closure state 0..1.
+        arm_q: Arm joint positions [rad] ``(7,)``.
+        hand_q: Hand joint positions [rad] ``(16,)``.
+        env_state: Object poses (position + wxyz quaternion each).
+        success: Task predicate in this state.
+        fingertip_pos: Tactile site positions, world frame ``(4, 3)`` [m] (privileged, for demonstrators).
+    """
+
+    index: int
+    time: float
+    scene: np.ndarray | None
+    tactile: dict[str, np.ndarray]
+    tactile_force: np.ndarray
+    wrist_pos: np.ndarray
+    wrist_quat: np.ndarray
+    hand_state: float
+    arm_q: np.ndarray
+    hand_q: np.ndarray
+    env_state: np.ndarray
+    success: bool
+    fingertip_pos: np.ndarray
+
+    def state_vector(self) -> np.ndarray:
+        """``observation.state``: wrist pos (3), wrist quat (4), hand state (1), arm (7), hand (16)."""
+        return np.concatenate([self.wrist_pos, self.wrist_quat, [self.hand_state], self.arm_q, self.hand_q]).astype(
+            np.float32
+        )
+
+
+class SimEnv:
+    """The simulated robot, scene, sensors and one task.
+
+    Args:
+        task: Task name or instance.
+        config: Simulation settings.
+    """
+
+    def __init__(self, task: str | Task, config: EnvConfig | None = None) -> None:
+        self.config = config if config is not None else EnvConfig()
+        cfg = self.config
+        self.task = load(task) if isinstance(task, str) else task
+        spec = rb.build_robot_spec(cfg.menagerie_root, cfg.arm_visual)
+        add_workspace(spec, cfg.camera_pos, cfg.camera_target)
+        spec.option.timestep = cfg.sim_dt
+        self.task.build(spec)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.task.bind(self.model)
+        m = self.model
+        self._arm_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in rb.ARM_JOINTS])
+        self._hand_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in rb.HAND_JOINTS])
+        self._arm_act = np.array([m.actuator(f"actuator{i}").id for i in range(1, 8)])
+        self._hand_act = np.array([self._actuator_for(j) for j in rb.HAND_JOINTS])
+        self._palm_site = m.site(rb.PALM_SITE).id
+        self.fingertips = rb.fingertips()
+        self._tip_sites = np.array([m.site(t.site).id for t in self.fingertips])
+        hand_ranges = m.jnt_range[[m.joint(j).id for j in rb.HAND_JOINTS]]
+        self.hand = HandController(cfg.hand_close_time, hand_ranges[:, 0], hand_ranges[:, 1])
+        self.wrist = WristController(rb.build_ik_spec(cfg.menagerie_root).compile(), cfg.ik)
+        self.sensors = [TactileSensor(m, tip, cfg.tactile) for tip in self.fingertips]
+        self.camera = SceneCamera(m, SCENE_CAMERA, cfg.camera_height, cfg.camera_width) if cfg.render_camera else None
+        self.timings: dict[str, float] = defaultdict(float)
+        self._step_index = 0
+        self._t0 = 0.0
+
+    def _actuator_for(self, joint: str) -> int:
+        jid = self.model.joint(joint).id
+        ids = np.flatnonzero(self.model.actuator_trnid[:, 0] == jid)
+        if ids.size == 0:
+            raise TeleopError(f"No actuator drives hand joint {joint}")
+        return int(ids[0])
+
+    @property
+    def fingers(self) -> list[str]:
+        return [t.finger for t in self.fingertips]
+
+    def reset(self, seed: int) -> Frame:
+        """Randomize robot and task from ``seed`` and return the first frame."""
+        rng = np.random.default_rng(seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q_arm = rb.ARM_HOME + rng.normal(0.0, self.config.arm_noise, size=7)
+        d.qpos[self._arm_qadr] = q_arm
+        self.hand.reset(0.0)
+        d.qpos[self._hand_qadr] = self.hand.targets()
+        self.task.reset(m, d, rng)
+        d.ctrl[self._arm_act] = q_arm
+        d.ctrl[self._hand_act] = self.hand.targets()
+        mujoco.mj_forward(m, d)
+        self.wrist.reset(q_arm, posture=rb.ARM_HOME)
+        for k, sensor in enumerate(self.sensors):
+            sensor.reseed(int(rng.integers(2**31)) + k)
+        self._step_index = 0
+        self._t0 = float(d.time)
+        return self._observe()
+
+    def step(self, action: Action | np.ndarray) -> Frame:
+        """Apply one control step's action and return the next frame."""
+        if not isinstance(action, Action):
+            action = Action.from_array(action)
+        cfg = self.config
+        t0 = time.perf_counter()
+        self.wrist.apply_delta(action.dpos, action.dquat)
+        q_arm = self.wrist.solve(cfg.ctrl_dt)
+        t1 = time.perf_counter()
+        self.data.ctrl[self._arm_act] = q_arm
+        self.data.ctrl[self._hand_act] = self.hand.step(action.hand, cfg.ctrl_dt)
+        k = self._step_index
+        nsub = round((k + 1) * cfg.ctrl_dt / cfg.sim_dt) - round(k * cfg.ctrl_dt / cfg.sim_dt)
+        mujoco.mj_step(self.model, self.data, nstep=nsub)
+        t2 = time.perf_counter()
+        self.timings["ik"] += t1 - t0
+        self.timings["physics"] += t2 - t1
+        if not np.all(np.isfinite(self.data.qpos)):
+            raise TeleopError(f"Physics diverged at step {k} (non-finite joint positions)")
+        self._step_index += 1
+        return self._observe()
+
+    def _observe(self) -> Frame:
+        m, d = self.model, self.data
+        t0 = time.perf_counter()
+        scene = self.camera.render(d) if self.camera is not None else None
+        t1 = time.perf_counter()
+        images: dict[str, np.ndarray] = {}
+        forces = np.zeros((4, 3), dtype=np.float32)
+        for k, sensor in enumerate(self.sensors):
+            image, wrench = sensor.render(m, d)
+            if self.config.render_tactile:
+                images[sensor.tip.finger] = image
+            forces[k] = wrench
+        t2 = time.perf_counter()
+        self.timings["render"] += t1 - t0
+        self.timings["tactile"] += t2 - t1
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, d.site_xmat[self._palm_site])
+        return Frame(
+            index=self._step_index,
+            time=float(d.time - self._t0),
+            scene=scene,
+            tactile=images,
+            tactile_force=forces.ravel(),
+            wrist_pos=d.site_xpos[self._palm_site].copy(),
+            wrist_quat=quat,
+            hand_state=self.hand.state,
+            arm_q=d.qpos[self._arm_qadr].copy(),
+            hand_q=d.qpos[self._hand_qadr].copy(),
+            env_state=self.task.environment_state(d),
+            success=self.task.success(m, d),
+            fingertip_pos=d.site_xpos[self._tip_sites].copy(),
+        )
+
+    def close(self) -> None:
+        if self.camera is not None:
+            self.camera.close()
+            self.camera = None

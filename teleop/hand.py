@@ -1,0 +1,41 @@
+"""Allegro hand presets (open, closed) and the smooth motion between them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Joint order: index (ff) 0-3, middle (mf) 0-3, ring (rf) 0-3, thumb (th) 0-3 [rad].
+OPEN = np.array([0.0, 0.1, 0.1, 0.1] * 3 + [0.5, 0.2, 0.1, 0.1])
+CLOSED = np.array([0.0, 1.45, 1.0, 0.9] * 3 + [1.3, 0.4, 0.9, 0.9])
+
+
+class HandController:
+    """Moves the hand state toward the commanded closure at a bounded rate.
+
+    Args:
+        close_time: Time for a full open-to-closed transition [s].
+        lower: Lower joint limits of the 16 hand joints [rad].
+        upper: Upper joint limits [rad].
+    """
+
+    def __init__(self, close_time: float, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.close_time = close_time
+        self.open = np.clip(OPEN, lower, upper)
+        self.closed = np.clip(CLOSED, lower, upper)
+        self.state = 0.0  # 0 open, 1 closed
+
+    def reset(self, state: float = 0.0) -> None:
+        self.state = float(np.clip(state, 0.0, 1.0))
+
+    def step(self, command: float, dt: float) -> np.ndarray:
+        """Advance toward ``command`` (0 open .. 1 closed) over ``dt`` [s]; return joint targets [rad]."""
+        command = float(np.clip(command, 0.0, 1.0))
+        max_change = dt / self.close_time
+        self.state += float(np.clip(command - self.state, -max_change, max_change))
+        return self.targets()
+
+    def targets(self) -> np.ndarray:
+        """Joint targets for the current state, with a smoothstep easing between the presets [rad]."""
+        s = self.state
+        eased = s * s * (3.0 - 2.0 * s)
+        return self.open + eased * (self.closed - self.open)

@@ -1,0 +1,79 @@
+"""The task interface: what every task adds to the scene and how it is judged."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+
+@dataclass
+class TaskConfig:
+    """Settings common to every task (subclasses add their own fields)."""
+
+
+class Task(abc.ABC):
+    """A task builds its objects into the spec, randomizes them on reset and judges success.
+
+    Subclasses set ``name``, ``description``, ``instruction`` and ``object_names`` (bodies with a
+    free joint whose poses form ``observation.environment_state``), and resolve ids in :meth:`bind`.
+    """
+
+    name: str = ""
+    description: str = ""
+    instruction: str = ""
+    object_names: tuple[str, ...] = ()
+
+    def __init__(self, config: TaskConfig | None = None) -> None:
+        self.config = config if config is not None else self.default_config()
+        self._qpos_adr: list[int] = []
+
+    @classmethod
+    @abc.abstractmethod
+    def default_config(cls) -> TaskConfig:
+        """The task's default settings."""
+
+    @abc.abstractmethod
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """Add the task's objects to the scene spec."""
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        """Resolve names to ids once, after compilation."""
+        self._qpos_adr = [int(model.jnt_qposadr[model.body(n).jntadr[0]]) for n in self.object_names]
+
+    @abc.abstractmethod
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        """Randomize the task's initial state in ``data`` (before ``mj_forward``)."""
+
+    @abc.abstractmethod
+    def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
+        """Whether the task is achieved in the current state."""
+
+    def environment_state(self, data: mujoco.MjData) -> np.ndarray:
+        """Position (3) and wxyz quaternion (4) of every object, concatenated."""
+        if not self._qpos_adr:
+            return np.zeros(0, dtype=np.float32)
+        return np.concatenate([data.qpos[a : a + 7] for a in self._qpos_adr]).astype(np.float32)
+
+    def environment_names(self) -> list[str]:
+        """Names of the entries of :meth:`environment_state`."""
+        return [f"{obj}.{k}" for obj in self.object_names for k in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+
+    def set_object_pose(self, data: mujoco.MjData, index: int, pos: np.ndarray, quat: np.ndarray) -> None:
+        adr = self._qpos_adr[index]
+        data.qpos[adr : adr + 3] = pos
+        data.qpos[adr + 3 : adr + 7] = quat
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """wxyz quaternion of a rotation by ``yaw`` [rad] about world z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def up_axis(quat: np.ndarray) -> np.ndarray:
+    """The body's z axis in the world frame, from its wxyz quaternion."""
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=np.float64))
+    return mat.reshape(3, 3)[:, 2]

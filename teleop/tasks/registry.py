@@ -1,0 +1,22 @@
+"""The task registry: a plain dict from name to task class."""
+
+from __future__ import annotations
+
+from teleop.errors import InvalidName
+from teleop.tasks.base import Task
+from teleop.tasks.push import PushTask
+
+TASKS: dict[str, type[Task]] = {
+    PushTask.name: PushTask,
+}
+
+
+def names() -> list[str]:
+    return sorted(TASKS)
+
+
+def load(name: str) -> Task:
+    """A new task instance with its default config; unknown names raise with the list of tasks."""
+    if name not in TASKS:
+        raise InvalidName("task", name, TASKS)
+    return TASKS[name]()

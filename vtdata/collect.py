@@ -1,0 +1,159 @@
+"""The recording job: a task's scripted demonstrator drives SimEnv, frames go to a Recorder."""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from teleop import demos
+from teleop.env import EnvConfig, Frame, SimEnv
+from teleop.errors import InvalidName
+from teleop.tasks import names as task_names
+from vtdata import schema
+from vtdata.errors import VtdataError
+from vtdata.recorder import EpisodeInfo, Recorder
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class RecordConfig:
+    """What ``vtdata record`` does.
+
+    Attributes:
+        task: Task registry name.
+        episodes: Number of episodes to add.
+        out: Dataset folder.
+        seed: Base seed; episode ``i`` of the dataset is simulated from ``(seed, i)``.
+        failure_rate: Fraction of the episodes run in a failure mode (round(F x N) of them).
+        exist: ``error``, ``resume`` or ``overwrite`` when ``out`` is not empty.
+        max_seconds: Longest episode [s]; a demonstrator still running then is cut.
+    """
+
+    task: str = "push"
+    episodes: int = 4
+    out: Path = Path("data/push")
+    seed: int = 0
+    failure_rate: float = 0.25
+    exist: str = "error"
+    max_seconds: float = 12.0
+
+    def __post_init__(self) -> None:
+        if self.task not in task_names():
+            raise InvalidName("task", self.task, task_names())
+        if self.episodes < 1:
+            raise VtdataError(f"--episodes must be >= 1, got {self.episodes}")
+        if not 0.0 <= self.failure_rate <= 1.0:
+            raise VtdataError(f"--failure-rate must be in [0, 1], got {self.failure_rate}")
+        if self.max_seconds <= 0:
+            raise VtdataError(f"max_seconds must be > 0, got {self.max_seconds}")
+        self.out = Path(self.out)
+
+
+def episode_seed(base_seed: int, episode_index: int) -> int:
+    """Independent, reproducible seed of one episode."""
+    return int(np.random.SeedSequence([base_seed, episode_index]).generate_state(1)[0])
+
+
+def assign_modes(n: int, failure_rate: float, failure_modes: tuple[str, ...], seed: int) -> list[str]:
+    """round(F x n) failures, spread over the n episodes by ``seed``, cycling the failure modes."""
+    n_fail = round(failure_rate * n) if failure_modes else 0
+    rng = np.random.default_rng(seed)
+    chosen = rng.permutation(n)[:n_fail]
+    modes = ["success"] * n
+    for k, idx in enumerate(sorted(chosen)):
+        modes[idx] = failure_modes[k % len(failure_modes)]
+    return modes
+
+
+def frame_record(frame: Frame, action: np.ndarray, instruction: str) -> dict:
+    """One LeRobot frame dict from an observed frame and the action taken in it."""
+    record = {
+        schema.SCENE_KEY: frame.scene,
+        schema.STATE_KEY: frame.state_vector(),
+        schema.FORCE_KEY: frame.tactile_force.astype(np.float32),
+        schema.ENV_KEY: frame.env_state.astype(np.float32),
+        schema.ACTION_KEY: action.astype(np.float32),
+        schema.SUCCESS_KEY: np.array([frame.success], dtype=bool),
+        "task": instruction,
+    }
+    for finger, image in frame.tactile.items():
+        record[schema.tactile_key(finger)] = image
+    return record
+
+
+def _png(image: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def make_recorder(env: SimEnv, out: Path, exist: str) -> Recorder:
+    cfg = env.config
+    features = schema.build_features(
+        (cfg.camera_height, cfg.camera_width), (cfg.tactile.height, cfg.tactile.width), env.task.environment_names()
+    )
+    backgrounds = {f"tactile_background_{s.tip.finger}.png": _png(s.background) for s in env.sensors}
+    info = {
+        "task": env.task.name,
+        "instruction": env.task.instruction,
+        "objects": list(env.task.object_names),
+        "fingers": env.fingers,
+        "tactile_backgrounds": {
+            s.tip.finger: f"meta/vtdata/tactile_background_{s.tip.finger}.png" for s in env.sensors
+        },
+        "env_config": {k: v for k, v in asdict(cfg).items()},
+    }
+    return Recorder(
+        out, features, schema.FPS, schema.ROBOT_TYPE, exist=exist, recording_info=info, sidecar_files=backgrounds
+    )
+
+
+def run_episode(env: SimEnv, source: demos.ActionSource, seed: int, max_steps: int, recorder: Recorder | None) -> Frame:
+    """Roll one episode from ``seed``; frames go to ``recorder`` when given. Returns the last frame."""
+    frame = env.reset(seed)
+    source.reset(frame)
+    for _ in range(max_steps):
+        action = source.act(frame)
+        if action is None:
+            break
+        if recorder is not None:
+            recorder.add_frame(frame_record(frame, action.to_array(), env.task.instruction))
+        frame = env.step(action)
+    return frame
+
+
+def record(config: RecordConfig, env_config: EnvConfig | None = None, progress: bool = True) -> list[EpisodeInfo]:
+    """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' infos."""
+    env = SimEnv(config.task, env_config or EnvConfig())
+    recorder = make_recorder(env, config.out, config.exist)
+    start = recorder.num_episodes
+    modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
+    max_steps = round(config.max_seconds / env.config.ctrl_dt)
+    new: list[EpisodeInfo] = []
+    bar = tqdm(total=config.episodes, desc=f"record {config.task}", unit="ep", disable=not progress)
+    try:
+        for k, mode in enumerate(modes):
+            index = start + k
+            seed = episode_seed(config.seed, index)
+            demo = demos.load(config.task, mode, env.config.ctrl_dt, seed=seed)
+            try:
+                last = run_episode(env, demo, seed, max_steps, recorder)
+            except BaseException:
+                recorder.discard_episode()
+                raise
+            info = recorder.save_episode(seed=seed, task=config.task, mode=mode, success=last.success)
+            new.append(info)
+            bar.set_postfix(mode=mode, success=info.success)
+            bar.update(1)
+    finally:
+        bar.close()
+        env.close()
+    return new

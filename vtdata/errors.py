@@ -1,0 +1,15 @@
+"""Exceptions of the dataset layer; all derive from :class:`VtdataError`."""
+
+from __future__ import annotations
+
+
+class VtdataError(Exception):
+    """Base class of dataset and command-line errors (the CLI prints them without a traceback)."""
+
+
+class DatasetExists(VtdataError):
+    """The output folder already holds data and neither resume nor overwrite was asked for."""
+
+
+class SchemaMismatch(VtdataError):
+    """A frame or an existing dataset does not match the expected features; lists every mismatch."""

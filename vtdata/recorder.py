@@ -1,0 +1,266 @@
+"""Frames -> LeRobot v3 episodes, written so that a crash never costs a finished episode.
+
+LeRobot writes parquet footers only in ``finalize()``; a writer killed mid-file leaves a file no
+reader can open. So every episode is its own write session: ``create``/``resume`` -> ``add_frame``
+-> ``save_episode`` -> ``finalize``. Between episodes the folder is always a complete, loadable
+dataset. SIGINT/SIGTERM arriving while an episode is being saved are held until the save is done;
+a SIGKILL in that short window leaves files no episode references, which :func:`repair` removes
+(``--resume`` runs it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import shutil
+import signal
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vtdata.errors import DatasetExists, SchemaMismatch, VtdataError
+from vtdata.schema import validate_frame
+
+logger = logging.getLogger(__name__)
+
+SIDECAR_DIR = "meta/vtdata"
+EPISODES_FILE = f"{SIDECAR_DIR}/episodes.jsonl"
+RECORDING_FILE = f"{SIDECAR_DIR}/recording.json"
+EXIST_POLICIES = ("error", "resume", "overwrite")
+LEROBOT_DEFAULT_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+@dataclass
+class EpisodeInfo:
+    """What vtdata keeps about an episode beside LeRobot's metadata.
+
+    Attributes:
+        episode_index: LeRobot episode index.
+        seed: Seed the episode was simulated from.
+        task: Registry name of the task.
+        mode: Demonstrator mode that produced it (``success`` or a failure mode).
+        success: Task predicate at the episode's last frame.
+        length: Number of frames.
+    """
+
+    episode_index: int
+    seed: int
+    task: str
+    mode: str
+    success: bool
+    length: int
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM until the block ends, then deliver them (main thread only)."""
+    received: list[int] = []
+
+    def hold(signum: int, _frame: Any) -> None:
+        received.append(signum)
+
+    try:
+        previous = {s: signal.signal(s, hold) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: nothing to defer
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for s in received:
+            signal.raise_signal(s)
+
+
+def read_episode_infos(root: Path) -> list[EpisodeInfo]:
+    path = Path(root) / EPISODES_FILE
+    if not path.is_file():
+        return []
+    infos = []
+    for line in path.read_text().splitlines():
+        if line.strip():
+            infos.append(EpisodeInfo(**json.loads(line)))
+    return infos
+
+
+def _write_episode_infos(root: Path, infos: list[EpisodeInfo]) -> None:
+    path = Path(root) / EPISODES_FILE
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(asdict(i)) + "\n" for i in infos))
+    tmp.replace(path)
+
+
+def _feature_signature(features: dict[str, dict]) -> dict[str, tuple]:
+    return {k: (v["dtype"], tuple(v["shape"])) for k, v in features.items()}
+
+
+def repair(root: Path) -> list[Path]:
+    """Remove what an interrupted save left behind; return the removed paths.
+
+    Keeps exactly the data and video files that LeRobot's episode metadata references, and the
+    vtdata episode records of episodes that exist.
+    """
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    root = Path(root)
+    removed: list[Path] = []
+    for leftover in (root / "images",):
+        if leftover.exists():
+            shutil.rmtree(leftover)
+            removed.append(leftover)
+    try:
+        meta = LeRobotDatasetMetadata("vtdata/local", root=root)
+    except Exception as exc:
+        raise VtdataError(f"{root} is not a loadable LeRobot dataset ({exc}); it cannot be resumed") from exc
+    keep: set[Path] = set()
+    episodes = meta.episodes
+    if episodes is not None:
+        for ep in episodes:
+            keep.add(root / meta.data_path.format(chunk_index=ep["data/chunk_index"], file_index=ep["data/file_index"]))
+            for key in meta.video_keys:
+                keep.add(
+                    root
+                    / meta.video_path.format(
+                        video_key=key,
+                        chunk_index=ep[f"videos/{key}/chunk_index"],
+                        file_index=ep[f"videos/{key}/file_index"],
+                    )
+                )
+    for pattern in ("data/*/*.parquet", "videos/*/*/*.mp4"):
+        for path in root.glob(pattern):
+            if path not in keep:
+                path.unlink()
+                removed.append(path)
+    for path in root.glob("*.mp4"):  # streaming-encoder temporaries
+        path.unlink()
+        removed.append(path)
+    infos = read_episode_infos(root)
+    kept = [i for i in infos if i.episode_index < meta.total_episodes]
+    if len(kept) != len(infos):
+        _write_episode_infos(root, kept)
+    if removed:
+        logger.warning("Removed %d file(s) left by an interrupted save in %s", len(removed), root)
+    return removed
+
+
+class Recorder:
+    """Writes episodes into a LeRobot dataset folder, one complete write session per episode.
+
+    Args:
+        root: Dataset folder.
+        features: LeRobot feature spec (from :func:`vtdata.schema.build_features`).
+        fps: Frame rate [Hz].
+        robot_type: Stored in LeRobot's ``info.json``.
+        exist: What to do when ``root`` already holds files: ``error``, ``resume`` or ``overwrite``.
+        recording_info: JSON-serialisable description of the recording setup (sensor config, ...),
+            stored in ``meta/vtdata/recording.json`` on creation.
+        sidecar_files: Extra files (name -> bytes) stored under ``meta/vtdata/`` on creation.
+    """
+
+    def __init__(
+        self,
+        root: Path,
+        features: dict[str, dict],
+        fps: int,
+        robot_type: str,
+        exist: str = "error",
+        recording_info: dict | None = None,
+        sidecar_files: dict[str, bytes] | None = None,
+    ) -> None:
+        if exist not in EXIST_POLICIES:
+            raise VtdataError(f"exist must be one of {EXIST_POLICIES}, got {exist!r}")
+        self.root = Path(root)
+        self.features = features
+        self.fps = fps
+        self.robot_type = robot_type
+        self.repo_id = f"vtdata/{self.root.name or 'dataset'}"
+        self._buffer: list[dict] = []
+        has_files = self.root.exists() and any(self.root.iterdir())
+        if self.root.exists() and not self.root.is_dir():
+            raise VtdataError(f"{self.root} exists and is not a folder")
+        if has_files and exist == "error":
+            raise DatasetExists(
+                f"{self.root} already exists and is not empty. Pass --resume to add episodes to it, "
+                "--overwrite to replace it, or choose another --out folder."
+            )
+        if has_files and exist == "overwrite":
+            shutil.rmtree(self.root)
+            has_files = False
+        if has_files:
+            self._check_resumable()
+            repair(self.root)
+        else:
+            if self.root.exists():
+                self.root.rmdir()
+        self._exists = has_files
+        self.infos = read_episode_infos(self.root) if has_files else []
+        self._recording_info = recording_info or {}
+        self._sidecar_files = sidecar_files or {}
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.infos)
+
+    def _check_resumable(self) -> None:
+        info_path = self.root / "meta" / "info.json"
+        if not info_path.is_file():
+            raise VtdataError(f"{self.root} is not empty but has no meta/info.json: it is not a dataset to resume")
+        info = json.loads(info_path.read_text())
+        existing = {k: v for k, v in info.get("features", {}).items() if k not in LEROBOT_DEFAULT_FEATURES}
+        want, have = _feature_signature(self.features), _feature_signature(existing)
+        problems = [
+            f"{k}: dataset has {have.get(k)}, recording needs {want.get(k)}"
+            for k in sorted(set(want) | set(have))
+            if want.get(k) != have.get(k)
+        ]
+        if info.get("fps") != self.fps:
+            problems.append(f"fps: dataset has {info.get('fps')}, recording needs {self.fps}")
+        if problems:
+            raise SchemaMismatch(f"Cannot resume {self.root}: " + "; ".join(problems))
+
+    def add_frame(self, frame: dict) -> None:
+        """Buffer one frame of the current episode (validated against the features)."""
+        validate_frame(frame, self.features)
+        self._buffer.append(frame)
+
+    def discard_episode(self) -> None:
+        self._buffer.clear()
+
+    def save_episode(self, seed: int, task: str, mode: str, success: bool) -> EpisodeInfo:
+        """Write the buffered frames as one episode and make the folder complete again."""
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        if not self._buffer:
+            raise VtdataError("save_episode called with no frames")
+        info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), len(self._buffer))
+        with deferred_signals():
+            if self._exists:
+                dataset = LeRobotDataset.resume(self.repo_id, root=self.root)
+            else:
+                dataset = LeRobotDataset.create(
+                    self.repo_id, self.fps, self.features, root=self.root, robot_type=self.robot_type, use_videos=True
+                )
+                self._write_sidecar_files()
+            try:
+                for frame in self._buffer:
+                    dataset.add_frame({k: (np.asarray(v) if k != "task" else v) for k, v in frame.items()})
+                dataset.save_episode(parallel_encoding=False)
+            finally:
+                dataset.finalize()
+            self._exists = True
+            self.infos.append(info)
+            _write_episode_infos(self.root, self.infos)
+        self._buffer.clear()
+        return info
+
+    def _write_sidecar_files(self) -> None:
+        side = self.root / SIDECAR_DIR
+        side.mkdir(parents=True, exist_ok=True)
+        (self.root / RECORDING_FILE).write_text(json.dumps(self._recording_info, indent=2, default=str))
+        for name, payload in self._sidecar_files.items():
+            (side / name).write_bytes(payload)

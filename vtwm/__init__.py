@@ -1,0 +1,1 @@
+"""vtwm: the visuo-tactile world model (issue 6)."""
