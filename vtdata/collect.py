@@ -16,7 +16,7 @@ from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
 from vtdata import schema
 from vtdata.errors import VtdataError
-from vtdata.recorder import EpisodeInfo, Recorder
+from vtdata.recorder import VIDEO_CODECS, EpisodeInfo, Recorder, check_output
 
 logger = logging.getLogger(__name__)
 
@@ -33,6 +33,7 @@ class RecordConfig:
         failure_rate: Fraction of the episodes run in a failure mode (round(F x N) of them).
         exist: ``error``, ``resume`` or ``overwrite`` when ``out`` is not empty.
         max_seconds: Longest episode [s]; a demonstrator still running then is cut.
+        codec: Video codec: ``h264`` (fast) or ``libsvtav1`` (LeRobot's default).
     """
 
     task: str = "push"
@@ -42,6 +43,7 @@ class RecordConfig:
     failure_rate: float = 0.25
     exist: str = "error"
     max_seconds: float = 12.0
+    codec: str = "h264"
 
     def __post_init__(self) -> None:
         if self.task not in task_names():
@@ -52,6 +54,8 @@ class RecordConfig:
             raise VtdataError(f"--failure-rate must be in [0, 1], got {self.failure_rate}")
         if self.max_seconds <= 0:
             raise VtdataError(f"max_seconds must be > 0, got {self.max_seconds}")
+        if self.codec not in VIDEO_CODECS:
+            raise VtdataError(f"Unknown --codec {self.codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
         self.out = Path(self.out)
 
 
@@ -95,7 +99,7 @@ def _png(image: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def make_recorder(env: SimEnv, out: Path, exist: str) -> Recorder:
+def make_recorder(env: SimEnv, out: Path, exist: str, codec: str = "h264") -> Recorder:
     cfg = env.config
     features = schema.build_features(
         (cfg.camera_height, cfg.camera_width), (cfg.tactile.height, cfg.tactile.width), env.task.environment_names()
@@ -132,8 +136,9 @@ def run_episode(env: SimEnv, source: demos.ActionSource, seed: int, max_steps: i
 
 def record(config: RecordConfig, env_config: EnvConfig | None = None, progress: bool = True) -> list[EpisodeInfo]:
     """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' infos."""
+    check_output(config.out, config.exist)
     env = SimEnv(config.task, env_config or EnvConfig())
-    recorder = make_recorder(env, config.out, config.exist)
+    recorder = make_recorder(env, config.out, config.exist, config.codec)
     start = recorder.num_episodes
     modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
     max_steps = round(config.max_seconds / env.config.ctrl_dt)

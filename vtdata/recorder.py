@@ -136,9 +136,7 @@ def repair(root: Path) -> list[Path]:
             if path not in keep:
                 path.unlink()
                 removed.append(path)
-    for path in root.glob("*.mp4"):  # streaming-encoder temporaries
-        path.unlink()
-        removed.append(path)
+    removed += _remove_temporaries(root)
     infos = read_episode_infos(root)
     kept = [i for i in infos if i.episode_index < meta.total_episodes]
     if len(kept) != len(infos):
@@ -146,6 +144,47 @@ def repair(root: Path) -> list[Path]:
     if removed:
         logger.warning("Removed %d file(s) left by an interrupted save in %s", len(removed), root)
     return removed
+
+
+VIDEO_CODECS = ("libsvtav1", "h264")
+
+
+def video_encoder(codec: str, crf: int | None = None) -> Any:
+    """LeRobot RGB encoder settings for ``codec`` (``libsvtav1``: LeRobot's default; ``h264``: faster)."""
+    from lerobot.configs.video import RGBEncoderConfig
+
+    if codec not in VIDEO_CODECS:
+        raise VtdataError(f"Unknown video codec {codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
+    if codec == "h264":
+        return RGBEncoderConfig(vcodec="h264", crf=23 if crf is None else crf, preset="veryfast")
+    return RGBEncoderConfig(vcodec="libsvtav1", **({} if crf is None else {"crf": crf}))
+
+
+def _remove_temporaries(root: Path) -> list[Path]:
+    """Delete the streaming encoder's temporary folders (``tmp*`` under the dataset root)."""
+    removed = []
+    for path in Path(root).glob("tmp*"):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
+
+
+def check_output(root: Path, exist: str) -> None:
+    """Refuse a non-empty ``root`` unless resuming or overwriting (cheap; run before building a sim)."""
+    if exist not in EXIST_POLICIES:
+        raise VtdataError(f"exist must be one of {EXIST_POLICIES}, got {exist!r}")
+    root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise VtdataError(f"{root} exists and is not a folder")
+    has_files = root.exists() and any(root.iterdir())
+    if has_files and exist == "error":
+        raise DatasetExists(
+            f"{root} already exists and is not empty. Pass --resume to add episodes to it, "
+            "--overwrite to replace it, or choose another --out folder."
+        )
+    if exist == "resume" and not has_files:
+        raise VtdataError(f"--resume given but {root} holds no dataset; drop --resume to create one")
 
 
 class Recorder:
@@ -160,6 +199,8 @@ class Recorder:
         recording_info: JSON-serialisable description of the recording setup (sensor config, ...),
             stored in ``meta/vtdata/recording.json`` on creation.
         sidecar_files: Extra files (name -> bytes) stored under ``meta/vtdata/`` on creation.
+        rgb_encoder: LeRobot ``RGBEncoderConfig``; ``None`` takes LeRobot's default (SVT-AV1).
+        encoder_threads: Threads per video encoder (``None``: the codec decides).
     """
 
     def __init__(
@@ -171,23 +212,22 @@ class Recorder:
         exist: str = "error",
         recording_info: dict | None = None,
         sidecar_files: dict[str, bytes] | None = None,
+        rgb_encoder: Any = None,
+        encoder_threads: int | None = None,
+        streaming: bool = True,
     ) -> None:
-        if exist not in EXIST_POLICIES:
-            raise VtdataError(f"exist must be one of {EXIST_POLICIES}, got {exist!r}")
         self.root = Path(root)
         self.features = features
         self.fps = fps
         self.robot_type = robot_type
         self.repo_id = f"vtdata/{self.root.name or 'dataset'}"
-        self._buffer: list[dict] = []
+        check_output(self.root, exist)
+        self._dataset: Any = None
+        self._frames = 0
+        self._rgb_encoder = rgb_encoder
+        self._encoder_threads = encoder_threads
+        self._streaming = streaming
         has_files = self.root.exists() and any(self.root.iterdir())
-        if self.root.exists() and not self.root.is_dir():
-            raise VtdataError(f"{self.root} exists and is not a folder")
-        if has_files and exist == "error":
-            raise DatasetExists(
-                f"{self.root} already exists and is not empty. Pass --resume to add episodes to it, "
-                "--overwrite to replace it, or choose another --out folder."
-            )
         if has_files and exist == "overwrite":
             shutil.rmtree(self.root)
             has_files = False
@@ -223,39 +263,68 @@ class Recorder:
         if problems:
             raise SchemaMismatch(f"Cannot resume {self.root}: " + "; ".join(problems))
 
-    def add_frame(self, frame: dict) -> None:
-        """Buffer one frame of the current episode (validated against the features)."""
-        validate_frame(frame, self.features)
-        self._buffer.append(frame)
-
-    def discard_episode(self) -> None:
-        self._buffer.clear()
-
-    def save_episode(self, seed: int, task: str, mode: str, success: bool) -> EpisodeInfo:
-        """Write the buffered frames as one episode and make the folder complete again."""
+    def begin_episode(self) -> None:
+        """Open a write session for the next episode (videos are encoded while frames arrive)."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        if not self._buffer:
-            raise VtdataError("save_episode called with no frames")
-        info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), len(self._buffer))
-        with deferred_signals():
-            if self._exists:
-                dataset = LeRobotDataset.resume(self.repo_id, root=self.root)
-            else:
-                dataset = LeRobotDataset.create(
-                    self.repo_id, self.fps, self.features, root=self.root, robot_type=self.robot_type, use_videos=True
-                )
-                self._write_sidecar_files()
-            try:
-                for frame in self._buffer:
-                    dataset.add_frame({k: (np.asarray(v) if k != "task" else v) for k, v in frame.items()})
-                dataset.save_episode(parallel_encoding=False)
-            finally:
-                dataset.finalize()
+        if self._dataset is not None:
+            raise VtdataError("begin_episode called twice without save_episode or discard_episode")
+        common = {
+            "streaming_encoding": self._streaming,
+            "rgb_encoder": self._rgb_encoder,
+            "encoder_threads": self._encoder_threads,
+            "image_writer_processes": 0 if self._streaming else 1,
+            "image_writer_threads": 0 if self._streaming else 2,
+        }
+        if self._exists:
+            self._dataset = LeRobotDataset.resume(self.repo_id, root=self.root, **common)
+        else:
+            self._dataset = LeRobotDataset.create(
+                self.repo_id,
+                self.fps,
+                self.features,
+                root=self.root,
+                robot_type=self.robot_type,
+                use_videos=True,
+                **common,
+            )
+            self._write_sidecar_files()
             self._exists = True
+        self._frames = 0
+
+    def add_frame(self, frame: dict) -> None:
+        """Add one frame to the current episode (validated against the features, every problem at once)."""
+        if self._dataset is None:
+            self.begin_episode()
+        validate_frame(frame, self.features)
+        assert self._dataset is not None
+        self._dataset.add_frame({k: (np.asarray(v) if k != "task" else v) for k, v in frame.items()})
+        self._frames += 1
+
+    def discard_episode(self) -> None:
+        """Drop the frames of the current episode; the folder stays as it was before it."""
+        if self._dataset is None:
+            return
+        with deferred_signals():
+            self._dataset.clear_episode_buffer()
+            self._dataset.finalize()
+            self._dataset = None
+            _remove_temporaries(self.root)
+
+    def save_episode(self, seed: int, task: str, mode: str, success: bool) -> EpisodeInfo:
+        """Write the current episode and make the folder a complete dataset again."""
+        if self._dataset is None or self._frames == 0:
+            raise VtdataError("save_episode called with no frames")
+        info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), self._frames)
+        with deferred_signals():
+            try:
+                self._dataset.save_episode()
+            finally:
+                self._dataset.finalize()
+                self._dataset = None
             self.infos.append(info)
             _write_episode_infos(self.root, self.infos)
-        self._buffer.clear()
+            _remove_temporaries(self.root)
         return info
 
     def _write_sidecar_files(self) -> None:

@@ -1,0 +1,55 @@
+"""``vtdata record``: record scripted demonstrations into a LeRobot dataset."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
+    parser = sub.add_parser(
+        name,
+        help="record demonstrations into a LeRobot dataset",
+        description="Record scripted demonstrations (with failures, on purpose) into a LeRobot v3 dataset.",
+    )
+    parser.add_argument("--task", default="push", help="task name (see `vtdata tasks`)")
+    parser.add_argument("--episodes", type=int, default=4, help="episodes to record (default 4)")
+    parser.add_argument("--out", type=Path, default=Path("data/push"), help="dataset folder (default data/push)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of the episodes")
+    parser.add_argument("--failure-rate", type=float, default=0.25, help="fraction of failure episodes, 0..1")
+    parser.add_argument("--codec", default="h264", help="video codec: h264 (default) or libsvtav1")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--resume", action="store_true", help="add episodes to an existing dataset")
+    group.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vtdata.collect import RecordConfig, record
+    from vtdata.recorder import read_episode_infos
+
+    exist = "resume" if args.resume else "overwrite" if args.overwrite else "error"
+    config = RecordConfig(
+        task=args.task,
+        episodes=args.episodes,
+        out=args.out,
+        seed=args.seed,
+        failure_rate=args.failure_rate,
+        exist=exist,
+        codec=args.codec,
+    )
+    try:
+        new = record(config)
+    except KeyboardInterrupt:
+        saved = len(read_episode_infos(config.out))
+        print(f"Interrupted: {saved} finished episode(s) are saved in {config.out}; add more with --resume.")
+        return 130
+    total = len(read_episode_infos(config.out))
+    ok = sum(i.success for i in new)
+    print(f"Recorded {len(new)} episode(s) of '{config.task}' ({ok} successful) into {config.out} ({total} in all).")
+    print(f"Inspect it:   vtdata info {config.out}")
+    print(
+        'Load it:      python -c "from lerobot.datasets.lerobot_dataset import LeRobotDataset; '
+        f"print(LeRobotDataset('vtdata/{config.out.name}', root='{config.out}'))\""
+    )
+    return 0
