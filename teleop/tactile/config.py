@@ -39,8 +39,8 @@ class TactileConfig:
     blur_per_thickness: float = 0.35
     shear_compliance: float = 0.0004
     led_elevation_deg: float = 35.0
-    light_gain: float = 140.0
-    depth_darkening: float = 40.0
+    light_gain: float = 220.0
+    depth_darkening: float = 60.0
     noise_std: float = 1.5
 
     def __post_init__(self) -> None:

@@ -17,6 +17,7 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
     parser.add_argument("--out", type=Path, default=Path("data/push"), help="dataset folder (default data/push)")
     parser.add_argument("--seed", type=int, default=0, help="base seed of the episodes")
     parser.add_argument("--failure-rate", type=float, default=0.25, help="fraction of failure episodes, 0..1")
+    parser.add_argument("--max-seconds", type=float, default=12.0, help="cut episodes longer than this [s]")
     parser.add_argument("--codec", default="h264", help="video codec: h264 (default) or libsvtav1")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--resume", action="store_true", help="add episodes to an existing dataset")
@@ -37,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
         failure_rate=args.failure_rate,
         exist=exist,
         codec=args.codec,
+        max_seconds=args.max_seconds,
     )
     try:
         new = record(config)

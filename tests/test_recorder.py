@@ -1,0 +1,197 @@
+"""Recording into LeRobot v3: reload, windows, metadata, bad input, crash safety."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from teleop.errors import InvalidName
+from vtdata import schema
+from vtdata.cli import main as cli_main
+from vtdata.collect import RecordConfig, record
+from vtdata.errors import DatasetExists, SchemaMismatch, VtdataError
+from vtdata.recorder import read_episode_infos, repair
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ds") / "push2"
+    record(RecordConfig(task="push", episodes=2, out=out, seed=3, failure_rate=0.5, max_seconds=1.0), progress=False)
+    return out
+
+
+def _load(root: Path, **kwargs) -> LeRobotDataset:
+    return LeRobotDataset(f"vtdata/{root.name}", root=root, video_backend="pyav", **kwargs)
+
+
+def test_two_episode_dataset_reloads_with_all_features(dataset):
+    ds = _load(dataset)
+    assert ds.num_episodes == 2
+    assert ds.num_frames == 60
+    assert ds.fps == 30
+    item = ds[45]
+    assert item["observation.images.scene"].shape == (3, 192, 320)
+    for finger in ("thumb", "index", "middle", "ring"):
+        assert item[schema.tactile_key(finger)].shape == (3, 120, 160)
+    assert item[schema.STATE_KEY].shape == (31,)
+    assert item[schema.FORCE_KEY].shape == (12,)
+    assert item[schema.ENV_KEY].shape == (7,)
+    assert item[schema.ACTION_KEY].shape == (8,)
+    assert item["task"] == "Push the pear toward the robot."
+    names = ds.meta.features[schema.STATE_KEY]["names"]
+    assert names[:8] == ["wrist.x", "wrist.y", "wrist.z", "wrist.qw", "wrist.qx", "wrist.qy", "wrist.qz", "hand.state"]
+
+
+def test_delta_timestamp_windows(dataset):
+    deltas = {
+        "observation.images.scene": [-0.1, 0.0],
+        schema.tactile_key("index"): [-1 / 30, 0.0],
+        schema.ACTION_KEY: [0.0, 1 / 30, 2 / 30, 3 / 30, 4 / 30],
+        schema.STATE_KEY: [-2 / 30, -1 / 30, 0.0],
+    }
+    ds = _load(dataset, delta_timestamps=deltas)
+    item = ds[35]
+    assert item["observation.images.scene"].shape == (2, 3, 192, 320)
+    assert item[schema.tactile_key("index")].shape == (2, 3, 120, 160)
+    assert item[schema.ACTION_KEY].shape == (5, 8)
+    assert item[schema.STATE_KEY].shape == (3, 31)
+    plain = _load(dataset)
+    np.testing.assert_allclose(item[schema.STATE_KEY][-1].numpy(), plain[35][schema.STATE_KEY].numpy())
+    np.testing.assert_allclose(item[schema.STATE_KEY][0].numpy(), plain[33][schema.STATE_KEY].numpy())
+
+
+def test_state_matches_recorded_actions_and_timestamps(dataset):
+    ds = _load(dataset)
+    frames = [ds[i] for i in range(30)]
+    ts = np.array([float(f["timestamp"]) for f in frames])
+    np.testing.assert_allclose(ts, np.arange(30) / 30, atol=1e-6)
+    quat = np.stack([f[schema.STATE_KEY][3:7].numpy() for f in frames])
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-5)
+    act = np.stack([f[schema.ACTION_KEY].numpy() for f in frames])
+    np.testing.assert_allclose(np.linalg.norm(act[:, 3:7], axis=1), 1.0, atol=1e-5)
+
+
+def test_episode_outcomes_modes_and_backgrounds_are_stored(dataset, capsys):
+    infos = read_episode_infos(dataset)
+    assert [i.episode_index for i in infos] == [0, 1]
+    assert sorted(i.mode for i in infos) == ["hover", "success"]
+    meta = json.loads((dataset / "meta/vtdata/recording.json").read_text())
+    for finger in ("thumb", "index", "middle", "ring"):
+        assert (dataset / meta["tactile_backgrounds"][finger]).is_file()
+    assert cli_main(["info", str(dataset), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["episodes"] == 2 and summary["frames"] == 60 and summary["fps"] == 30
+    assert summary["modes"] == {"success": 1, "hover": 1} or summary["modes"] == {"hover": 1, "success": 1}
+    assert summary["features"][schema.SCENE_KEY]["shape"] == [192, 320, 3]
+
+
+def test_existing_folder_is_refused_without_resume_or_overwrite(dataset, capsys):
+    with pytest.raises(DatasetExists, match="--resume"):
+        record(RecordConfig(out=dataset), progress=False)
+    assert cli_main(["record", "--out", str(dataset)]) == 2
+    err = capsys.readouterr().err
+    assert "already exists" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["record", "--task", "fly"], "Available tasks: push"),
+        (["record", "--episodes", "0"], "--episodes must be >= 1"),
+        (["record", "--failure-rate", "1.5"], "--failure-rate must be in [0, 1]"),
+        (["record", "--codec", "divx"], "Available codecs"),
+        (["info", "/nonexistent/dataset"], "not a LeRobot dataset"),
+    ],
+)
+def test_bad_values_give_one_clear_error(argv, fragment, capsys):
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+
+
+def test_unknown_task_error_type():
+    with pytest.raises(InvalidName):
+        RecordConfig(task="fly")
+
+
+def test_resume_refuses_a_different_schema(dataset, tmp_path):
+    from vtdata.recorder import Recorder
+
+    features = schema.build_features((96, 160), (120, 160), ["fruit.x"])
+    with pytest.raises(SchemaMismatch) as info:
+        Recorder(dataset, features, 30, schema.ROBOT_TYPE, exist="resume")
+    message = str(info.value)
+    assert "observation.images.scene" in message and "observation.environment_state" in message
+    with pytest.raises(VtdataError, match="holds no dataset"):
+        Recorder(tmp_path / "empty", features, 30, schema.ROBOT_TYPE, exist="resume")
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-c", "import sys; from vtdata.cli import main; sys.exit(main())", *args]
+
+
+def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_path):
+    out = tmp_path / "killed"
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        _cli("record", "--episodes", "6", "--out", str(out), "--max-seconds", "1.0", "--failure-rate", "0"),
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 240
+    try:
+        while time.time() < deadline and len(read_episode_infos(out)) < 2:
+            time.sleep(0.2)
+            assert proc.poll() is None, "recording ended before it could be killed"
+        time.sleep(0.5)  # now well inside a later episode
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    saved = len(read_episode_infos(out))
+    assert 2 <= saved < 6
+    ds = _load(out)
+    assert ds.num_episodes == saved
+    _ = ds[ds.num_frames - 1]  # last frame of the last finished episode decodes
+    repair(out)
+    result = subprocess.run(
+        _cli("record", "--episodes", "1", "--out", str(out), "--max-seconds", "1.0", "--resume"),
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    ds = _load(out)
+    assert ds.num_episodes == saved + 1
+    assert [i.episode_index for i in read_episode_infos(out)] == list(range(saved + 1))
+    _ = ds[ds.num_frames - 1]
+
+
+def test_ctrl_c_keeps_finished_episodes(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen(
+        _cli("record", "--episodes", "6", "--out", str(out), "--max-seconds", "1.0"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 240
+    while time.time() < deadline and len(read_episode_infos(out)) < 1:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "finished episode(s) are saved" in stdout
+    saved = len(read_episode_infos(out))
+    assert saved >= 1
+    assert _load(out).num_episodes == saved
