@@ -200,7 +200,10 @@ class Recorder:
             stored in ``meta/vtdata/recording.json`` on creation.
         sidecar_files: Extra files (name -> bytes) stored under ``meta/vtdata/`` on creation.
         rgb_encoder: LeRobot ``RGBEncoderConfig``; ``None`` takes LeRobot's default (SVT-AV1).
-        encoder_threads: Threads per video encoder (``None``: the codec decides).
+        encoder_threads: Threads per video encoder (one each by default: five encoders already
+            outnumber the cores of a laptop; ``None`` lets the codec decide).
+        streaming: Encode videos while frames arrive (LeRobot's streaming encoder) instead of
+            writing PNG frames and encoding them at ``save_episode``; measured faster here.
     """
 
     def __init__(
@@ -213,9 +216,12 @@ class Recorder:
         recording_info: dict | None = None,
         sidecar_files: dict[str, bytes] | None = None,
         rgb_encoder: Any = None,
-        encoder_threads: int | None = None,
+        encoder_threads: int | None = 1,
         streaming: bool = True,
     ) -> None:
+        import av
+
+        av.logging.set_level(av.logging.ERROR)  # x264 prints its statistics at INFO
         self.root = Path(root)
         self.features = features
         self.fps = fps
@@ -273,7 +279,8 @@ class Recorder:
             "streaming_encoding": self._streaming,
             "rgb_encoder": self._rgb_encoder,
             "encoder_threads": self._encoder_threads,
-            "image_writer_processes": 0 if self._streaming else 1,
+            # LeRobot drops frames when an encoder queue is full; never let it: one episode fits.
+            "encoder_queue_maxsize": 100_000,
             "image_writer_threads": 0 if self._streaming else 2,
         }
         if self._exists:
