@@ -53,3 +53,11 @@ def test_failure_rate_gives_round_f_times_n_failures(n, rate, expected):
     assert modes == assign_modes(n, rate, ("hover", "topple"), seed=7)
     if expected >= 2:
         assert {"hover", "topple"} <= set(modes)
+
+
+def test_tasks_command_lists_push(capsys):
+    from vtdata.cli import main
+
+    assert main(["tasks"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("push") and "hover" in out and "topple" in out

@@ -56,30 +56,59 @@ def shift(indentation: np.ndarray, shift_m: tuple[float, float], pixel_size: tup
 def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[float, float]) -> np.ndarray:
     """Intensity change of each pixel caused by the deformed gel, ``float32 (H, W, 3)`` [levels].
 
-    The gel surface height is ``-indentation``; its normal tilts the Lambertian response to each
-    LED, and deeper indentation darkens the pad (less light reaches the coated surface).
+    The gel surface height is ``-indentation``; its normal ``(-dz/dr, -dz/dc, 1) / norm`` tilts the
+    Lambertian response to each LED, and deeper indentation darkens the pad (less light reaches the
+    coated surface).
     """
-    grad_r = np.gradient(-indentation, axis=0) / pixel_size[0]
-    grad_c = np.gradient(-indentation, axis=1) / pixel_size[1]
-    norm = np.sqrt(grad_r**2 + grad_c**2 + 1.0)
-    normal = np.stack([-grad_r / norm, -grad_c / norm, 1.0 / norm], axis=-1)  # (H, W, 3)
-    leds = led_directions(config)  # (3, 3)
-    flat = leds[:, 2]  # n0 = (0, 0, 1)
-    response = normal @ leds.T - flat  # (H, W, 3 LEDs)
-    delta = config.light_gain * response @ LED_COLORS  # (H, W, RGB)
-    delta -= (config.depth_darkening / config.gel_thickness) * indentation[..., None]
-    return delta.astype(np.float32)
+    grad_r = np.gradient(indentation, axis=0) * np.float32(-1.0 / pixel_size[0])
+    grad_c = np.gradient(indentation, axis=1) * np.float32(-1.0 / pixel_size[1])
+    inv_norm = 1.0 / np.sqrt(grad_r * grad_r + grad_c * grad_c + np.float32(1.0))
+    response = np.empty((*indentation.shape, 3), dtype=np.float32)  # (H, W, LED)
+    for k, (lr, lc, lz) in enumerate(led_directions(config).astype(np.float32)):
+        response[..., k] = (lz - grad_r * lr - grad_c * lc) * inv_norm - lz  # cos(n, l) - cos(n0, l)
+    gains = (config.light_gain * LED_COLORS).astype(np.float32)  # (LED, RGB)
+    delta = (response.reshape(-1, 3) @ gains).reshape(response.shape)
+    delta -= np.float32(config.depth_darkening / config.gel_thickness) * indentation[..., None]
+    return delta
 
 
-def compose(
-    background_image: np.ndarray, delta: np.ndarray | None, noise_std: float, rng: np.random.Generator
-) -> np.ndarray:
+class NoiseSource:
+    """Additive Gaussian sensor noise, quantised to intensity levels.
+
+    Drawing 57k normals per frame would cost more than the rest of the no-contact path, so a bank of
+    noise is drawn once and each frame takes a random window of it (every pixel's noise is still
+    N(0, std), and a window is independent of the image content).
+
+    Args:
+        std: Standard deviation [levels]; 0 disables noise.
+        size: Number of values per frame (H x W x 3).
+        rng: Generator of the bank and of the per-frame windows.
+    """
+
+    BANK_FRAMES = 8
+
+    def __init__(self, std: float, size: int, rng: np.random.Generator) -> None:
+        self.std = std
+        self.size = size
+        self.rng = rng
+        self._bank = (
+            np.rint(std * rng.standard_normal(size * self.BANK_FRAMES, dtype=np.float32)).astype(np.int16)
+            if std > 0
+            else None
+        )
+
+    def sample(self) -> np.ndarray | None:
+        if self._bank is None:
+            return None
+        start = int(self.rng.integers(0, self._bank.size - self.size))
+        return self._bank[start : start + self.size]
+
+
+def compose(background_image: np.ndarray, delta: np.ndarray | None, noise: np.ndarray | None) -> np.ndarray:
     """Background + shading + noise, quantised to ``uint8``; exactly the background with neither."""
-    if delta is None and noise_std == 0:
+    if delta is None and noise is None:
         return background_image.copy()
-    image = background_image.astype(np.float32)
-    if delta is not None:
-        image += delta
-    if noise_std > 0:
-        image += rng.normal(0.0, noise_std, size=image.shape).astype(np.float32)
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    image = background_image.astype(np.int16) if delta is None else np.rint(background_image + delta).astype(np.int16)
+    if noise is not None:
+        image += noise.reshape(image.shape)
+    return np.clip(image, 0, 255).astype(np.uint8)

@@ -41,12 +41,14 @@ class TactileSensor:
         cutoff = float(self.rays.surface.max() + config.gel_thickness + 0.01)
         self.caster = RayCaster(model, body_id, own, self.rays, RAY_GEOM_GROUPS, cutoff)
         self.background = optics.background(config)
-        self.rng = np.random.default_rng(seed)
+        self.reseed(seed)
         self.timings: dict[str, float] = defaultdict(float)
         self.last_indentation = np.zeros((config.height, config.width), dtype=np.float32)
 
     def reseed(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
+        """Restart the noise from ``seed`` (the env does this on every reset)."""
+        rng = np.random.default_rng(seed)
+        self.noise = optics.NoiseSource(self.config.noise_std, self.background.size, rng)
 
     def render(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Image ``uint8 (H, W, 3)`` and wrench ``(normal, shear_x, shear_y)`` [N] of the current state."""
@@ -76,6 +78,6 @@ class TactileSensor:
         self.last_indentation = (
             indentation if indentation is not None else np.zeros((cfg.height, cfg.width), np.float32)
         )
-        image = optics.compose(self.background, delta, cfg.noise_std, self.rng)
+        image = optics.compose(self.background, delta, self.noise.sample())
         self.timings["compose"] += time.perf_counter() - t1
         return image, wrench.astype(np.float32)

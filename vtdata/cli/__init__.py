@@ -8,9 +8,9 @@ import os
 import sys
 from collections.abc import Sequence
 
-from vtdata.cli import info, record, tasks
+from vtdata.cli import info, record, tactile_sheet, tasks
 
-COMMANDS = {"record": record, "info": info, "tasks": tasks}
+COMMANDS = {"record": record, "info": info, "tasks": tasks, "tactile-sheet": tactile_sheet}
 
 
 def build_parser() -> argparse.ArgumentParser:
