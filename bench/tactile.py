@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cv2
@@ -43,6 +44,21 @@ def measure(rigs: list[TactileRig], frames: int) -> tuple[float, dict[str, float
     return n / wall, {k: round(1e3 * v / n, 4) for k, v in stages.items()}
 
 
+def depth_render_ms(rig: TactileRig, size: tuple[int, int], frames: int) -> float:
+    """The alternative to ray casting: an offscreen depth render from inside the pad [ms/frame]."""
+    import mujoco
+
+    renderer = mujoco.Renderer(rig.model, height=size[0], width=size[1])
+    renderer.enable_depth_rendering()
+    start = time.perf_counter()
+    for _ in range(frames):
+        renderer.update_scene(rig.data, camera="inner")
+        renderer.render()
+    elapsed = time.perf_counter() - start
+    renderer.close()
+    return 1e3 * elapsed / frames
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=200)
@@ -58,12 +74,19 @@ def main() -> None:
         rig.press(0.0)
     fps_contact, split_contact = measure(contact, args.frames)
     fps_free, split_free = measure(free, args.frames)
+    rows = max(2, args.height // config.ray_stride), max(2, args.width // config.ray_stride)
+    depth_ms = depth_render_ms(contact[1], rows, args.frames)
+    rays_ms = split_contact.get("rays", 0.0)
     print(f"resolution {args.height}x{args.width}, {len(FINGERS)} sensors, one core")
     print(
         f"in contact : {fps_contact:8.0f} sensor-frames/s  ({fps_contact / 4:6.0f} Hz for all four)  ms/frame by stage {split_contact}"
     )
     print(
         f"no contact : {fps_free:8.0f} sensor-frames/s  ({fps_free / 4:6.0f} Hz for all four)  ms/frame by stage {split_free}"
+    )
+    print(
+        f"geometry   : rays {rays_ms:.3f} ms vs offscreen depth render {depth_ms:.3f} ms per sensor-frame "
+        f"at {rows[0]}x{rows[1]} (ray casting is {depth_ms / max(rays_ms, 1e-9):.1f}x faster)"
     )
     print(
         json.dumps(
@@ -74,6 +97,8 @@ def main() -> None:
                 "no_contact_frames_per_s": round(fps_free, 1),
                 "contact_ms_per_frame": split_contact,
                 "no_contact_ms_per_frame": split_free,
+                "depth_render_ms_per_frame": round(depth_ms, 4),
+                "rays_ms_per_frame": rays_ms,
             }
         )
     )

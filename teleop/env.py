@@ -20,6 +20,7 @@ from teleop.hand import HandController
 from teleop.ik import IKConfig, WristController
 from teleop.scene import SCENE_CAMERA, add_workspace
 from teleop.tactile import TactileConfig, TactileSensor
+from teleop.tactile.schedule import TactileSample, sample_steps
 from teleop.tasks import Task, load
 
 logger = logging.getLogger(__name__)
@@ -31,6 +32,8 @@ class EnvConfig:
 
     Attributes:
         ctrl_dt: Control (and frame) period [s].
+        tactile_rate: Tactile sampling rate, at least the control rate and at most 60 Hz [Hz];
+            frames carry every sample taken since the previous frame.
         sim_dt: Physics time step [s].
         camera_height: Scene camera image height [px].
         camera_width: Scene camera image width [px].
@@ -46,6 +49,7 @@ class EnvConfig:
 
     ctrl_dt: float = 1.0 / 30.0
     sim_dt: float = 0.002
+    tactile_rate: float = 30.0
     camera_height: int = 192
     camera_width: int = 320
     camera_pos: tuple[float, float, float] = (1.1, -0.55, 0.7)
@@ -66,6 +70,11 @@ class EnvConfig:
         )
         require(self.camera_height >= 16 and self.camera_width >= 16, "camera must be at least 16x16 px")
         require(self.hand_close_time > 0, "hand_close_time must be > 0 [s]")
+        ctrl_rate = 1.0 / self.ctrl_dt
+        require(
+            ctrl_rate - 1e-6 <= self.tactile_rate <= 60.0 + 1e-6,
+            f"tactile_rate must be in [{ctrl_rate:g}, 60] Hz (control rate .. 60), got {self.tactile_rate}",
+        )
 
 
 @dataclass
@@ -76,8 +85,8 @@ class Frame:
         index: Control step since reset.
         time: Simulated time since reset [s].
         scene: Scene camera image ``uint8 (H, W, 3)`` (``None`` when not rendered).
-        tactile: Tactile image per finger ``uint8 (H, W, 3)``.
-        tactile_force: Per finger (normal, shear_x, shear_y), in finger order [N], ``(12,)``.
+        tactile: Latest tactile image per finger ``uint8 (H, W, 3)``.
+        tactile_force: Latest per finger (normal, shear_x, shear_y), in finger order [N], ``(12,)``.
         wrist_pos: Palm site position, world frame [m].
         wrist_quat: Palm site orientation, wxyz.
         hand_state: Hand closure state 0..1.
@@ -86,6 +95,8 @@ class Frame:
         env_state: Object poses (position + wxyz quaternion each).
         success: Task predicate in this state.
         fingertip_pos: Tactile site positions, world frame ``(4, 3)`` [m] (privileged, for demonstrators).
+        tactile_samples: Every sensor reading since the previous frame, oldest first (the last one is
+            ``tactile``/``tactile_force``).
     """
 
     index: int
@@ -101,6 +112,7 @@ class Frame:
     env_state: np.ndarray
     success: bool
     fingertip_pos: np.ndarray
+    tactile_samples: list[TactileSample]
 
     def state_vector(self) -> np.ndarray:
         """``observation.state``: wrist pos (3), wrist quat (4), hand state (1), arm (7), hand (16)."""
@@ -174,7 +186,7 @@ class SimEnv:
             sensor.reseed(int(rng.integers(2**31)) + k)
         self._step_index = 0
         self._t0 = float(d.time)
-        return self._observe()
+        return self._observe([self._sense()])
 
     def step(self, action: Action | np.ndarray) -> Frame:
         """Apply one control step's action and return the next frame."""
@@ -187,22 +199,31 @@ class SimEnv:
         t1 = time.perf_counter()
         self.data.ctrl[self._arm_act] = q_arm
         self.data.ctrl[self._hand_act] = self.hand.step(action.hand, cfg.ctrl_dt)
-        k = self._step_index
-        nsub = round((k + 1) * cfg.ctrl_dt / cfg.sim_dt) - round(k * cfg.ctrl_dt / cfg.sim_dt)
-        mujoco.mj_step(self.model, self.data, nstep=nsub)
-        t2 = time.perf_counter()
         self.timings["ik"] += t1 - t0
-        self.timings["physics"] += t2 - t1
+        k = self._step_index
+        current = round(k * cfg.ctrl_dt / cfg.sim_dt)
+        end = round((k + 1) * cfg.ctrl_dt / cfg.sim_dt)
+        samples = []
+        for due in [*sample_steps(k, cfg.ctrl_dt, cfg.sim_dt, cfg.tactile_rate), None]:
+            target = end if due is None else due
+            t1 = time.perf_counter()
+            if target > current:
+                mujoco.mj_step(self.model, self.data, nstep=target - current)
+                current = target
+            self.timings["physics"] += time.perf_counter() - t1
+            if due is not None:
+                samples.append(self._sense())
         if not np.all(np.isfinite(self.data.qpos)):
             raise TeleopError(f"Physics diverged at step {k} (non-finite joint positions)")
         self._step_index += 1
-        return self._observe()
+        if not samples:  # cannot happen for rates >= the control rate; kept for safety
+            samples.append(self._sense())
+        return self._observe(samples)
 
-    def _observe(self) -> Frame:
+    def _sense(self) -> TactileSample:
+        """Read all four sensors now."""
         m, d = self.model, self.data
         t0 = time.perf_counter()
-        scene = self.camera.render(d) if self.camera is not None else None
-        t1 = time.perf_counter()
         images: dict[str, np.ndarray] = {}
         forces = np.zeros((4, 3), dtype=np.float32)
         for k, sensor in enumerate(self.sensors):
@@ -210,17 +231,23 @@ class SimEnv:
             if self.config.render_tactile:
                 images[sensor.tip.finger] = image
             forces[k] = wrench
-        t2 = time.perf_counter()
-        self.timings["render"] += t1 - t0
-        self.timings["tactile"] += t2 - t1
+        self.timings["tactile"] += time.perf_counter() - t0
+        return TactileSample(float(d.time - self._t0), images, forces.ravel())
+
+    def _observe(self, samples: list[TactileSample]) -> Frame:
+        m, d = self.model, self.data
+        t0 = time.perf_counter()
+        scene = self.camera.render(d) if self.camera is not None else None
+        self.timings["render"] += time.perf_counter() - t0
+        latest = samples[-1]
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, d.site_xmat[self._palm_site])
         return Frame(
             index=self._step_index,
             time=float(d.time - self._t0),
             scene=scene,
-            tactile=images,
-            tactile_force=forces.ravel(),
+            tactile=latest.images,
+            tactile_force=latest.forces,
             wrist_pos=d.site_xpos[self._palm_site].copy(),
             wrist_quat=quat,
             hand_state=self.hand.state,
@@ -229,6 +256,7 @@ class SimEnv:
             env_state=self.task.environment_state(d),
             success=self.task.success(m, d),
             fingertip_pos=d.site_xpos[self._tip_sites].copy(),
+            tactile_samples=samples,
         )
 
     def close(self) -> None:

@@ -80,6 +80,9 @@ class TactileRig:
             size=[self.radius, 0, 0],
         )
         tip.add_site(name="tactile")
+        # An inner camera along the pad normal (MuJoCo cameras look along their -z): only used to
+        # compare ray casting with an offscreen depth render in bench/tactile.py.
+        tip.add_camera(name="inner", quat=[0.0, 1.0, 0.0, 0.0], fovy=120.0)
         probe = spec.worldbody.add_body(name="indenter", pos=[0.0, 0.0, self.radius + 0.02])
         for axis, name in (([1, 0, 0], "x"), ([0, 1, 0], "y"), ([0, 0, 1], "z")):
             probe.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=20.0)
