@@ -195,3 +195,36 @@ def test_ctrl_c_keeps_finished_episodes(tmp_path):
     saved = len(read_episode_infos(out))
     assert saved >= 1
     assert _load(out).num_episodes == saved
+
+
+def test_recorded_imprint_strength_follows_the_recorded_normal_force(tmp_path):
+    """Decoded tactile video, background-subtracted, rises and falls with observation.tactile_force."""
+    import cv2
+
+    out = tmp_path / "full"
+    record(RecordConfig(task="push", episodes=1, out=out, seed=0, failure_rate=0.0), progress=False)
+    ds = _load(out)
+    k = 2  # middle finger
+    background = cv2.imread(str(out / "meta/vtdata/tactile_background_middle.png"))[..., ::-1].astype(float)
+    strength, normal = [], []
+    for i in range(ds.num_frames):
+        item = ds[i]
+        image = item[schema.tactile_key("middle")].numpy().transpose(1, 2, 0) * 255.0
+        strength.append(np.abs(image - background).mean())
+        normal.append(float(item[schema.FORCE_KEY][3 * k]))
+    strength, normal = np.array(strength), np.array(normal)
+    touching = normal > 0.3
+    assert touching.sum() > 10 and (~touching).sum() > 10
+    assert np.corrcoef(normal, strength)[0, 1] > 0.5
+    assert strength[touching].mean() > strength[~touching].mean() + 1.0
+
+
+def test_tactile_size_and_rate_options(tmp_path, capsys):
+    out = tmp_path / "small"
+    argv = ["record", "--out", str(out), "--episodes", "1", "--max-seconds", "0.3", "--tactile-size", "60x80"]
+    assert cli_main([*argv, "--tactile-rate", "60"]) == 0
+    assert _load(out)[0][schema.tactile_key("ring")].shape == (3, 60, 80)
+    assert cli_main(["record", "--out", str(tmp_path / "x"), "--tactile-size", "big"]) == 2
+    assert "HEIGHTxWIDTH" in capsys.readouterr().err
+    assert cli_main(["record", "--out", str(tmp_path / "y"), "--tactile-rate", "200"]) == 2
+    assert "tactile_rate must be in [30, 60] Hz" in capsys.readouterr().err

@@ -18,6 +18,8 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
     parser.add_argument("--seed", type=int, default=0, help="base seed of the episodes")
     parser.add_argument("--failure-rate", type=float, default=0.25, help="fraction of failure episodes, 0..1")
     parser.add_argument("--max-seconds", type=float, default=12.0, help="cut episodes longer than this [s]")
+    parser.add_argument("--tactile-size", default="120x160", help="tactile image HEIGHTxWIDTH [px] (default 120x160)")
+    parser.add_argument("--tactile-rate", type=float, default=30.0, help="tactile sampling rate, 30..60 [Hz]")
     parser.add_argument("--codec", default="h264", help="video codec: h264 (default) or libsvtav1")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--resume", action="store_true", help="add episodes to an existing dataset")
@@ -25,7 +27,19 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
     parser.set_defaults(run=run)
 
 
+def _tactile_size(text: str) -> dict[str, int]:
+    from vtdata.errors import VtdataError
+
+    try:
+        height, width = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise VtdataError(f"--tactile-size must look like HEIGHTxWIDTH, e.g. 120x160; got {text!r}") from None
+    return {"height": height, "width": width}
+
+
 def run(args: argparse.Namespace) -> int:
+    from teleop.env import EnvConfig
+    from teleop.tactile import TactileConfig
     from vtdata.collect import RecordConfig, record
     from vtdata.recorder import read_episode_infos
 
@@ -40,8 +54,9 @@ def run(args: argparse.Namespace) -> int:
         codec=args.codec,
         max_seconds=args.max_seconds,
     )
+    env_config = EnvConfig(tactile=TactileConfig(**_tactile_size(args.tactile_size)), tactile_rate=args.tactile_rate)
     try:
-        new = record(config)
+        new = record(config, env_config)
     except KeyboardInterrupt:
         saved = len(read_episode_infos(config.out))
         print(f"Interrupted: {saved} finished episode(s) are saved in {config.out}; add more with --resume.")
