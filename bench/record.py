@@ -31,8 +31,10 @@ def main() -> None:
     parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
+    t_setup = time.perf_counter()
     env = SimEnv(args.task)
-    recorder = make_recorder(env, out, "error", args.codec)
+    recorder = make_recorder(env, out, "error", args.codec)  # imports LeRobot (and torch)
+    setup = time.perf_counter() - t_setup
     sim_seconds = 0.0
     encode = 0.0
     buffer = 0.0
@@ -57,6 +59,7 @@ def main() -> None:
         "sim_seconds": round(sim_seconds, 2),
         "wall_seconds": round(wall, 2),
         "real_time_factor": round(sim_seconds / wall, 3),
+        "startup_s": round(setup, 2),
         "sim_only_real_time_factor": round(sim_seconds / sim_parts, 3),
         "split_s": {
             "physics": round(t.get("physics", 0), 3),

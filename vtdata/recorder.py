@@ -150,13 +150,19 @@ VIDEO_CODECS = ("libsvtav1", "h264")
 
 
 def video_encoder(codec: str, crf: int | None = None) -> Any:
-    """LeRobot RGB encoder settings for ``codec`` (``libsvtav1``: LeRobot's default; ``h264``: faster)."""
+    """LeRobot RGB encoder settings for ``codec``.
+
+    ``h264`` (vtdata's default): x264 ``ultrafast`` at CRF 23 with LeRobot's GOP of 2. Measured on a
+    push episode against ``veryfast``: 1.5x the bytes (3.5 vs 2.0 KB per scene frame, 0.4 vs 0.3 KB
+    per tactile frame), higher PSNR (39.9 vs 37.9 dB scene, 40.7 vs 40.4 dB tactile), about half
+    the encoding time. ``libsvtav1`` is LeRobot's default (smaller files, slower here).
+    """
     from lerobot.configs.video import RGBEncoderConfig
 
     if codec not in VIDEO_CODECS:
         raise VtdataError(f"Unknown video codec {codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
     if codec == "h264":
-        return RGBEncoderConfig(vcodec="h264", crf=23 if crf is None else crf, preset="veryfast")
+        return RGBEncoderConfig(vcodec="h264", crf=23 if crf is None else crf, preset="ultrafast")
     return RGBEncoderConfig(vcodec="libsvtav1", **({} if crf is None else {"crf": crf}))
 
 
@@ -200,10 +206,16 @@ class Recorder:
             stored in ``meta/vtdata/recording.json`` on creation.
         sidecar_files: Extra files (name -> bytes) stored under ``meta/vtdata/`` on creation.
         rgb_encoder: LeRobot ``RGBEncoderConfig``; ``None`` takes LeRobot's default (SVT-AV1).
-        encoder_threads: Threads per video encoder (one each by default: five encoders already
-            outnumber the cores of a laptop; ``None`` lets the codec decide).
+        encoder_threads: Threads per video encoder (one by default, measured fastest here for
+            these small frames; ``None`` lets the codec decide).
         streaming: Encode videos while frames arrive (LeRobot's streaming encoder) instead of
             writing PNG frames and encoding them at ``save_episode``; measured faster here.
+        buffer_episodes: Keep an episode's frames in memory and hand them to LeRobot at
+            ``save_episode`` (the default), so simulation and encoding do not compete for the GIL;
+            ``False`` feeds LeRobot frame by frame (for live sources that must not hold an episode).
+        sequential_encoding: With ``streaming``, encode the cameras one after another in the calling
+            thread (:class:`vtdata.encoding.SequentialVideoEncoder`) instead of LeRobot's thread
+            per camera; the dataset written is the same format.
     """
 
     def __init__(
@@ -218,8 +230,11 @@ class Recorder:
         rgb_encoder: Any = None,
         encoder_threads: int | None = 1,
         streaming: bool = True,
+        buffer_episodes: bool = True,
+        sequential_encoding: bool = True,
     ) -> None:
         import av
+        import lerobot.datasets.lerobot_dataset  # noqa: F401  (a few seconds: pay it before the first episode)
 
         av.logging.set_level(av.logging.ERROR)  # x264 prints its statistics at INFO
         self.root = Path(root)
@@ -233,6 +248,9 @@ class Recorder:
         self._rgb_encoder = rgb_encoder
         self._encoder_threads = encoder_threads
         self._streaming = streaming
+        self._buffer_episodes = buffer_episodes
+        self._sequential_encoding = sequential_encoding
+        self._pending: list[dict] = []
         has_files = self.root.exists() and any(self.root.iterdir())
         if has_files and exist == "overwrite":
             shutil.rmtree(self.root)
@@ -270,8 +288,12 @@ class Recorder:
             raise SchemaMismatch(f"Cannot resume {self.root}: " + "; ".join(problems))
 
     def begin_episode(self) -> None:
-        """Open a write session for the next episode (videos are encoded while frames arrive)."""
+        """Open a write session for the next episode."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        from vtdata.encoding import VtdataLeRobotDataset
+
+        dataset_class = VtdataLeRobotDataset if self._sequential_encoding else LeRobotDataset
 
         if self._dataset is not None:
             raise VtdataError("begin_episode called twice without save_episode or discard_episode")
@@ -284,9 +306,9 @@ class Recorder:
             "image_writer_threads": 0 if self._streaming else 2,
         }
         if self._exists:
-            self._dataset = LeRobotDataset.resume(self.repo_id, root=self.root, **common)
+            self._dataset = dataset_class.resume(self.repo_id, root=self.root, **common)
         else:
-            self._dataset = LeRobotDataset.create(
+            self._dataset = dataset_class.create(
                 self.repo_id,
                 self.fps,
                 self.features,
@@ -301,15 +323,22 @@ class Recorder:
 
     def add_frame(self, frame: dict) -> None:
         """Add one frame to the current episode (validated against the features, every problem at once)."""
+        validate_frame(frame, self.features)
+        if self._buffer_episodes:
+            self._pending.append(frame)
+            return
         if self._dataset is None:
             self.begin_episode()
-        validate_frame(frame, self.features)
+        self._feed(frame)
+
+    def _feed(self, frame: dict) -> None:
         assert self._dataset is not None
         self._dataset.add_frame({k: (np.asarray(v) if k != "task" else v) for k, v in frame.items()})
         self._frames += 1
 
     def discard_episode(self) -> None:
         """Drop the frames of the current episode; the folder stays as it was before it."""
+        self._pending.clear()
         if self._dataset is None:
             return
         with deferred_signals():
@@ -320,6 +349,12 @@ class Recorder:
 
     def save_episode(self, seed: int, task: str, mode: str, success: bool) -> EpisodeInfo:
         """Write the current episode and make the folder a complete dataset again."""
+        if self._pending:
+            with deferred_signals():
+                self.begin_episode()
+                for frame in self._pending:
+                    self._feed(frame)
+                self._pending.clear()
         if self._dataset is None or self._frames == 0:
             raise VtdataError("save_episode called with no frames")
         info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), self._frames)
