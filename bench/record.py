@@ -1,7 +1,8 @@
 """Real-time factor of recording: simulated seconds recorded per wall second, one process.
 
-Usage: python bench/record.py [--task push] [--episodes 2] [--out DIR]
-Prints the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON object.
+Usage: python bench/record.py [--task push|press_button|all] [--episodes 2] [--codec h264]
+Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON
+object with every task's figures.
 """
 
 from __future__ import annotations
@@ -21,62 +22,70 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from teleop import demos
 from teleop.env import SimEnv
+from teleop.tasks import names
 from vtdata.collect import episode_seed, make_recorder, run_episode
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", default="push")
-    parser.add_argument("--episodes", type=int, default=2)
-    parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
-    args = parser.parse_args()
+def bench_task(task: str, episodes: int, codec: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
     t_setup = time.perf_counter()
-    env = SimEnv(args.task)
-    recorder = make_recorder(env, out, "error", args.codec)  # imports LeRobot (and torch)
+    env = SimEnv(task)
+    recorder = make_recorder(env, out, "error", codec)  # imports LeRobot (and torch)
     setup = time.perf_counter() - t_setup
-    sim_seconds = 0.0
-    encode = 0.0
-    buffer = 0.0
+    sim_seconds = encode = buffer = 0.0
     t_start = time.perf_counter()
-    for i in range(args.episodes):
+    for i in range(episodes):
         seed = episode_seed(0, i)
-        demo = demos.load(args.task, "success", env.config.ctrl_dt, seed=seed)
+        demo = demos.load(task, "success", env.config.ctrl_dt, seed=seed)
         t0 = time.perf_counter()
         last = run_episode(env, demo, seed, 10_000, recorder)
         t1 = time.perf_counter()
-        recorder.save_episode(seed, args.task, "success", last.success)
+        recorder.save_episode(seed, task, "success", last.success)
         encode += time.perf_counter() - t1
         sim_seconds += last.time
         buffer += t1 - t0
     wall = time.perf_counter() - t_start
+    env.close()
+    shutil.rmtree(out.parent, ignore_errors=True)
     t = dict(env.timings)
-    sim_parts = t.get("physics", 0) + t.get("ik", 0) + t.get("render", 0) + t.get("tactile", 0)
-    figures = {
-        "task": args.task,
-        "codec": args.codec,
-        "episodes": args.episodes,
+    sim_parts = sum(t.get(k, 0.0) for k in ("physics", "ik", "render", "tactile"))
+    split = {k: round(t.get(k, 0.0), 3) for k in ("physics", "ik", "render", "tactile")}
+    split["frame_buffering"] = round(buffer - sim_parts, 3)
+    split["encoding_and_save"] = round(encode, 3)
+    return {
+        "task": task,
+        "codec": codec,
+        "episodes": episodes,
         "sim_seconds": round(sim_seconds, 2),
         "wall_seconds": round(wall, 2),
         "real_time_factor": round(sim_seconds / wall, 3),
         "startup_s": round(setup, 2),
         "sim_only_real_time_factor": round(sim_seconds / sim_parts, 3),
-        "split_s": {
-            "physics": round(t.get("physics", 0), 3),
-            "ik": round(t.get("ik", 0), 3),
-            "render": round(t.get("render", 0), 3),
-            "tactile": round(t.get("tactile", 0), 3),
-            "frame_buffering": round(buffer - sim_parts, 3),
-            "encoding_and_save": round(encode, 3),
-        },
+        "split_s": split,
     }
-    for key, value in figures["split_s"].items():
-        print(f"{key:>18}: {value:7.3f} s  ({100 * value / wall:5.1f} %)")
-    print(
-        f"real-time factor: {figures['real_time_factor']:.3f}x (sim only {figures['sim_only_real_time_factor']:.2f}x)"
-    )
-    shutil.rmtree(out.parent, ignore_errors=True)
-    print(json.dumps(figures))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", default="push", help="a task name, or 'all'")
+    parser.add_argument("--episodes", type=int, default=2)
+    parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
+    args = parser.parse_args()
+    tasks = names() if args.task == "all" else [args.task]
+    results = []
+    for task in tasks:
+        figures = bench_task(task, args.episodes, args.codec)
+        results.append(figures)
+        wall = figures["wall_seconds"]
+        print(f"== {task}: {figures['episodes']} episodes, {figures['sim_seconds']} s simulated")
+        for key, value in figures["split_s"].items():
+            print(f"{key:>18}: {value:7.3f} s  ({100 * value / wall:5.1f} %)")
+        print(
+            f"real-time factor: {figures['real_time_factor']:.3f}x (sim only {figures['sim_only_real_time_factor']:.2f}x); "
+            f"start-up (model compile, LeRobot import; not in the factor): {figures['startup_s']:.1f} s"
+        )
+    summary = {r["task"]: r["real_time_factor"] for r in results}
+    print(json.dumps({"real_time_factor_per_task": summary, "tasks": results}))
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ class Task(abc.ABC):
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.default_config()
         self._qpos_adr: list[int] = []
+        self._body_ids: list[int] = []
 
     @classmethod
     @abc.abstractmethod
@@ -40,8 +41,14 @@ class Task(abc.ABC):
         """Add the task's objects to the scene spec."""
 
     def bind(self, model: mujoco.MjModel) -> None:
-        """Resolve names to ids once, after compilation."""
-        self._qpos_adr = [int(model.jnt_qposadr[model.body(n).jntadr[0]]) for n in self.object_names]
+        """Resolve names to ids once, after compilation (free-joint objects get a qpos address)."""
+        self._body_ids = [model.body(n).id for n in self.object_names]
+        self._qpos_adr = [
+            int(model.jnt_qposadr[model.body(n).jntadr[0]])
+            if model.body(n).jntnum[0] > 0 and model.jnt_type[model.body(n).jntadr[0]] == mujoco.mjtJoint.mjJNT_FREE
+            else -1
+            for n in self.object_names
+        ]
 
     @abc.abstractmethod
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
@@ -52,10 +59,14 @@ class Task(abc.ABC):
         """Whether the task is achieved in the current state."""
 
     def environment_state(self, data: mujoco.MjData) -> np.ndarray:
-        """Position (3) and wxyz quaternion (4) of every object, concatenated."""
-        if not self._qpos_adr:
+        """World position (3) and wxyz quaternion (4) of every object body, concatenated."""
+        if not self._body_ids:
             return np.zeros(0, dtype=np.float32)
-        return np.concatenate([data.qpos[a : a + 7] for a in self._qpos_adr]).astype(np.float32)
+        parts = []
+        for body, adr in zip(self._body_ids, self._qpos_adr, strict=True):
+            # free bodies: their joint state (exact after reset); others: the body's frame
+            parts.append(data.qpos[adr : adr + 7] if adr >= 0 else np.concatenate([data.xpos[body], data.xquat[body]]))
+        return np.concatenate(parts).astype(np.float32)
 
     def environment_names(self) -> list[str]:
         """Names of the entries of :meth:`environment_state`."""

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from teleop.errors import InvalidName
 from teleop.tasks.base import Task
+from teleop.tasks.press_button import PressButtonTask
 from teleop.tasks.push import PushTask
 
 TASKS: dict[str, type[Task]] = {
     PushTask.name: PushTask,
+    PressButtonTask.name: PressButtonTask,
 }
 
 

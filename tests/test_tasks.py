@@ -1,0 +1,77 @@
+"""Every registered task: reset and step without NaN; its demonstrator's modes do what they say."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleop import demos
+from teleop.action import Action
+from teleop.env import EnvConfig, SimEnv
+from teleop.tasks import TASKS
+from vtdata.collect import run_episode
+
+MODES = [(task, mode) for task in sorted(TASKS) for mode in demos.modes(task)]
+_envs: dict[str, SimEnv] = {}
+
+
+def _env(task: str) -> SimEnv:
+    if task not in _envs:
+        _envs[task] = SimEnv(task, EnvConfig(render_camera=False, render_tactile=False))
+    return _envs[task]
+
+
+def _successes(task: str, mode: str, seeds: range) -> list[bool]:
+    env = _env(task)
+    return [run_episode(env, demos.load(task, mode, env.config.ctrl_dt, seed=s), s, 900, None).success for s in seeds]
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_reset_and_step_without_nan(task):
+    env = _env(task)
+    frame = env.reset(0)
+    assert frame.env_state.shape == (len(env.task.environment_names()),)
+    assert env.task.instruction and env.task.description
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        dpos = rng.normal(0, 0.005, 3)
+        frame = env.step(Action.from_array([*dpos, 1, 0, 0, 0, rng.uniform()]))
+        assert np.all(np.isfinite(frame.state_vector()))
+        assert np.all(np.isfinite(frame.env_state)) and np.all(np.isfinite(frame.tactile_force))
+    assert not frame.success  # random motion does not solve a task
+
+
+@pytest.mark.parametrize(("task", "mode"), MODES)
+def test_demonstrator_modes_on_a_few_seeds(task, mode):
+    results = _successes(task, mode, range(3))
+    if mode == "success":
+        assert sum(results) >= 2, results
+    else:
+        assert sum(results) <= 1, results
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("task", "mode"), [(t, m) for t, m in MODES if t != "push"])  # push: test_push.py
+def test_demonstrator_modes_over_ten_seeds(task, mode):
+    results = _successes(task, mode, range(10))
+    if mode == "success":
+        assert sum(results) >= 8, results
+    else:
+        assert sum(results) <= 2, results
+
+
+def test_every_task_has_a_demonstrator_with_two_failure_modes():
+    for task in TASKS:
+        assert len(demos.modes(task)) >= 3, task
+
+
+def test_button_success_latches_after_the_click():
+    env = _env("press_button")
+    env.reset(0)
+    task = env.task
+    env.data.qpos[task._joint_adr] = -0.008
+    assert task.success(env.model, env.data)
+    env.data.qpos[task._joint_adr] = 0.0
+    assert task.success(env.model, env.data)
+    env.reset(0)
+    assert not env.task.success(env.model, env.data)
