@@ -28,7 +28,7 @@ class IKConfig:
         damping: Levenberg-Marquardt damping of the QP.
     """
 
-    workspace_low: tuple[float, float, float] = (0.2, -0.45, 0.02)
+    workspace_low: tuple[float, float, float] = (0.2, -0.45, 0.01)
     workspace_high: tuple[float, float, float] = (0.85, 0.45, 0.75)
     max_joint_velocity: float = 2.0
     iterations: int = 4

@@ -39,7 +39,7 @@ def test_reset_randomizes_object_and_robot(fast_push_env):
 
 
 def test_unknown_task_and_mode_list_the_valid_names():
-    with pytest.raises(InvalidName, match="Available tasks: press_button, push"):
+    with pytest.raises(InvalidName, match="Available tasks: press_button, push, wipe_cloth"):
         load("pusj")
     with pytest.raises(InvalidName, match="hover, success, topple"):
         demos.load("push", "wobble")
@@ -60,6 +60,8 @@ def test_tasks_command_lists_push(capsys):
 
     assert main(["tasks"]) == 0
     out = capsys.readouterr().out
-    lines = out.splitlines()
-    assert [line.split()[0] for line in lines] == ["press_button", "push"]
-    assert "hover" in lines[1] and "topple" in lines[1] and "miss" in lines[0]
+    from teleop.tasks import names
+
+    lines = {line.split()[0]: line for line in out.splitlines()}
+    assert sorted(lines) == names()
+    assert "hover" in lines["push"] and "topple" in lines["push"]

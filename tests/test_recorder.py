@@ -105,7 +105,7 @@ def test_existing_folder_is_refused_without_resume_or_overwrite(dataset, capsys)
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
-        (["record", "--task", "fly"], "Available tasks: press_button, push"),
+        (["record", "--task", "fly"], "Available tasks: press_button, push, wipe_cloth"),
         (["record", "--episodes", "0"], "--episodes must be >= 1"),
         (["record", "--failure-rate", "1.5"], "--failure-rate must be in [0, 1]"),
         (["record", "--codec", "divx"], "Available codecs"),

@@ -5,11 +5,13 @@ from __future__ import annotations
 from teleop.demos.base import Demonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
+from teleop.demos.wipe_cloth import WipeClothDemonstrator
 from teleop.errors import InvalidName
 
 DEMOS: dict[str, type[Demonstrator]] = {
     "push": PushDemonstrator,
     "press_button": PressButtonDemonstrator,
+    "wipe_cloth": WipeClothDemonstrator,
 }
 
 
