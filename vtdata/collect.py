@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import io
 import logging
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -120,8 +122,19 @@ def make_recorder(env: SimEnv, out: Path, exist: str, codec: str = "h264") -> Re
     )
 
 
-def run_episode(env: SimEnv, source: demos.ActionSource, seed: int, max_steps: int, recorder: Recorder | None) -> Frame:
-    """Roll one episode from ``seed``; frames go to ``recorder`` when given. Returns the last frame."""
+def run_episode(
+    env: SimEnv,
+    source: demos.ActionSource,
+    seed: int,
+    max_steps: int,
+    recorder: Recorder | None,
+    on_frame: Callable[[Frame, np.ndarray], None] | None = None,
+) -> Frame:
+    """Roll one episode from ``seed``; frames go to ``recorder`` (and ``on_frame``) when given.
+
+    Returns:
+        The last frame (observed after the last action; not recorded).
+    """
     frame = env.reset(seed)
     source.reset(frame)
     for _ in range(max_steps):
@@ -130,12 +143,54 @@ def run_episode(env: SimEnv, source: demos.ActionSource, seed: int, max_steps: i
             break
         if recorder is not None:
             recorder.add_frame(frame_record(frame, action.to_array(), env.task.instruction))
+        if on_frame is not None:
+            on_frame(frame, action.to_array())
         frame = env.step(action)
     return frame
 
 
-def record(config: RecordConfig, env_config: EnvConfig | None = None, progress: bool = True) -> list[EpisodeInfo]:
-    """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' infos."""
+def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.ndarray], None]]:
+    """A :class:`viz.live.LiveView` for ``env`` and the per-frame callback that feeds it."""
+    from teleop.action import ACTION_NAMES
+    from viz.episode import StepData
+    from viz.live import LiveView
+
+    backgrounds = {s.tip.finger: s.background for s in env.sensors}
+    view = LiveView(env.fingers, backgrounds, env.task.object_names, ACTION_NAMES, sink)
+    rots = env.data.site_xmat
+
+    def on_frame(frame: Frame, action: np.ndarray) -> None:
+        step = StepData(
+            frame.index,
+            frame.time,
+            frame.scene,
+            frame.tactile,
+            frame.state_vector(),
+            frame.tactile_force,
+            frame.env_state,
+            action,
+            frame.success,
+            frame.fingertip_pos,
+            np.stack([rots[s.site_id].reshape(3, 3) for s in env.sensors]),
+        )
+        view.log(step)
+
+    return view, on_frame
+
+
+def record(
+    config: RecordConfig,
+    env_config: EnvConfig | None = None,
+    progress: bool = True,
+    view: bool = False,
+    view_sink: Path | None = None,
+) -> list[EpisodeInfo]:
+    """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' infos.
+
+    Args:
+        view: Stream the frames to Rerun while recording (a spawned viewer, or ``view_sink``).
+        view_sink: ``.rrd`` file for the live view instead of a viewer.
+    """
     check_output(config.out, config.exist)
     env = SimEnv(config.task, env_config or EnvConfig())
     recorder = make_recorder(env, config.out, config.exist, config.codec)
@@ -144,13 +199,16 @@ def record(config: RecordConfig, env_config: EnvConfig | None = None, progress: 
     max_steps = round(config.max_seconds / env.config.ctrl_dt)
     new: list[EpisodeInfo] = []
     bar = tqdm(total=config.episodes, desc=f"record {config.task}", unit="ep", disable=not progress)
+    viewer, on_frame = live_view(env, view_sink) if view or view_sink is not None else (None, None)
     try:
         for k, mode in enumerate(modes):
             index = start + k
             seed = episode_seed(config.seed, index)
             demo = demos.load(config.task, mode, env.config.ctrl_dt, seed=seed)
+            if viewer is not None:
+                viewer.start_episode(config.task, index, mode)
             try:
-                last = run_episode(env, demo, seed, max_steps, recorder)
+                last = run_episode(env, demo, seed, max_steps, recorder, on_frame)
             except BaseException:
                 recorder.discard_episode()
                 raise
@@ -161,4 +219,6 @@ def record(config: RecordConfig, env_config: EnvConfig | None = None, progress: 
     finally:
         bar.close()
         env.close()
+        if viewer is not None:
+            viewer.close()
     return new

@@ -8,9 +8,9 @@ import os
 import sys
 from collections.abc import Sequence
 
-from vtdata.cli import info, record, tactile_sheet, tasks
+from vtdata.cli import info, record, tactile_sheet, tasks, view
 
-COMMANDS = {"record": record, "info": info, "tasks": tasks, "tactile-sheet": tactile_sheet}
+COMMANDS = {"record": record, "info": info, "tasks": tasks, "tactile-sheet": tactile_sheet, "view": view}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
     parser.add_argument("--tactile-size", default="120x160", help="tactile image HEIGHTxWIDTH [px] (default 120x160)")
     parser.add_argument("--tactile-rate", type=float, default=30.0, help="tactile sampling rate, 30..60 [Hz]")
     parser.add_argument("--codec", default="h264", help="video codec: h264 (default) or libsvtav1")
+    parser.add_argument("--view", action="store_true", help="stream the recording live to the Rerun viewer")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--resume", action="store_true", help="add episodes to an existing dataset")
     group.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     )
     env_config = EnvConfig(tactile=TactileConfig(**_tactile_size(args.tactile_size)), tactile_rate=args.tactile_rate)
     try:
-        new = record(config, env_config)
+        new = record(config, env_config, view=args.view)
     except KeyboardInterrupt:
         saved = len(read_episode_infos(config.out))
         print(f"Interrupted: {saved} finished episode(s) are saved in {config.out}; add more with --resume.")
