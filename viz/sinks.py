@@ -5,8 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import logging
+
 import rerun as rr
 import rerun.blueprint as rrb
+
+logger = logging.getLogger(__name__)
+WEB_PORT = 9090
 
 
 def open_recording(
@@ -26,7 +31,8 @@ def open_recording(
     elif web:
         if server is None:
             server = rr.serve_grpc(recording=rec, default_blueprint=blueprint)
-            rr.serve_web_viewer(connect_to=server)
+            rr.serve_web_viewer(web_port=WEB_PORT, open_browser=False, connect_to=server)
+            logger.warning("Rerun web viewer: http://localhost:%d/?url=%s", WEB_PORT, server)
         else:
             rec.connect_grpc(server, default_blueprint=blueprint)
     elif connect is not None:

@@ -35,5 +35,9 @@ def run(args: argparse.Namespace) -> int:
     for path in written:
         print(f"Wrote {path}  (open it with: rerun {path})")
     if args.web:
-        input("Serving the web viewer; press Enter to stop.")
+        import time
+
+        print("Serving the Rerun web viewer (open the URL logged above); Ctrl-C stops it.")
+        while True:
+            time.sleep(1.0)
     return 0
