@@ -1,0 +1,29 @@
+import pytest
+
+from teleop.config import from_dict
+from teleop.env import EnvConfig
+from teleop.errors import InvalidConfig
+from teleop.ik import IKConfig
+from teleop.tactile import TactileConfig
+
+
+def test_unknown_config_keys_raise_with_the_valid_ones():
+    with pytest.raises(InvalidConfig, match=r"Unknown key\(s\) \['heigth'\] for TactileConfig. Valid keys: .*height"):
+        from_dict(TactileConfig, {"heigth": 100})
+    assert from_dict(TactileConfig, {"height": 60, "width": 80}).width == 80
+
+
+@pytest.mark.parametrize(
+    ("factory", "fragment"),
+    [
+        (lambda: TactileConfig(height=4), "at least 8x8"),
+        (lambda: TactileConfig(fov_along_deg=(30.0, 10.0)), "fov_along_deg"),
+        (lambda: TactileConfig(stiffness=0), "stiffness must be > 0"),
+        (lambda: IKConfig(workspace_low=(1, 1, 1)), "must be below workspace_high"),
+        (lambda: EnvConfig(sim_dt=0.1), "0 < sim_dt <= ctrl_dt"),
+    ],
+)
+def test_invalid_values_are_refused_at_construction(factory, fragment):
+    with pytest.raises(InvalidConfig, match=None) as info:
+        factory()
+    assert fragment in str(info.value)
