@@ -228,3 +228,13 @@ def test_tactile_size_and_rate_options(tmp_path, capsys):
     assert "HEIGHTxWIDTH" in capsys.readouterr().err
     assert cli_main(["record", "--out", str(tmp_path / "y"), "--tactile-rate", "200"]) == 2
     assert "tactile_rate must be in [30, 60] Hz" in capsys.readouterr().err
+
+
+def test_videos_use_the_requested_codec(dataset, tmp_path):
+    info = json.loads((dataset / "meta/info.json").read_text())
+    for key in (schema.SCENE_KEY, schema.tactile_key("index")):
+        assert info["features"][key]["info"]["video.codec"] == "h264"
+    out = tmp_path / "av1"
+    record(RecordConfig(episodes=1, out=out, max_seconds=0.2, codec="libsvtav1"), progress=False)
+    info = json.loads((out / "meta/info.json").read_text())
+    assert info["features"][schema.SCENE_KEY]["info"]["video.codec"] == "av1"

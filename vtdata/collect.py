@@ -18,7 +18,7 @@ from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
 from vtdata import schema
 from vtdata.errors import VtdataError
-from vtdata.recorder import VIDEO_CODECS, EpisodeInfo, Recorder, check_output
+from vtdata.recorder import VIDEO_CODECS, EpisodeInfo, Recorder, check_output, video_encoder
 
 logger = logging.getLogger(__name__)
 
@@ -118,7 +118,14 @@ def make_recorder(env: SimEnv, out: Path, exist: str, codec: str = "h264") -> Re
         "env_config": {k: v for k, v in asdict(cfg).items()},
     }
     return Recorder(
-        out, features, schema.FPS, schema.ROBOT_TYPE, exist=exist, recording_info=info, sidecar_files=backgrounds
+        out,
+        features,
+        schema.FPS,
+        schema.ROBOT_TYPE,
+        exist=exist,
+        recording_info=info,
+        sidecar_files=backgrounds,
+        rgb_encoder=video_encoder(codec),
     )
 
 
