@@ -149,7 +149,7 @@ class SimEnv:
         self.fingertips = rb.fingertips()
         self._tip_sites = np.array([m.site(t.site).id for t in self.fingertips])
         hand_ranges = m.jnt_range[[m.joint(j).id for j in rb.HAND_JOINTS]]
-        self.hand = HandController(cfg.hand_close_time, hand_ranges[:, 0], hand_ranges[:, 1])
+        self.hand = HandController(cfg.hand_close_time, hand_ranges[:, 0], hand_ranges[:, 1], self.task.hand_preset)
         self.wrist = WristController(rb.build_ik_spec(cfg.menagerie_root).compile(), cfg.ik)
         self.sensors = [TactileSensor(m, tip, cfg.tactile) for tip in self.fingertips]
         self.camera = SceneCamera(m, SCENE_CAMERA, cfg.camera_height, cfg.camera_width) if cfg.render_camera else None

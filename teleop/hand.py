@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop.errors import InvalidName
+
 # Joint order: index (ff) 0-3, middle (mf) 0-3, ring (rf) 0-3, thumb (th) 0-3 [rad].
 OPEN = np.array([0.0, 0.1, 0.1, 0.1] * 3 + [0.5, 0.2, 0.1, 0.1])
 CLOSED = np.array([0.0, 1.45, 1.0, 0.9] * 3 + [1.3, 0.4, 0.9, 0.9])
+
+
+# Pinch: thumb opposing index and middle, pads facing each other; found by optimizing forward
+# kinematics for a 9 cm (open) and 1 cm (closed) gap between the pads, ring finger tucked.
+PINCH_OPEN = np.array([0.0, 0.538, 0.966, -0.227] * 2 + [0.0, 0.3, 0.3, 0.3] + [1.396, 0.144, 0.497, -0.162])
+PINCH_CLOSED = np.array([0.0, 1.61, 0.232, -0.227] * 2 + [0.0, 0.3, 0.3, 0.3] + [1.396, 0.283, 0.589, -0.162])
+PRESETS: dict[str, tuple[np.ndarray, np.ndarray]] = {"power": (OPEN, CLOSED), "pinch": (PINCH_OPEN, PINCH_CLOSED)}
 
 
 class HandController:
@@ -16,12 +25,17 @@ class HandController:
         close_time: Time for a full open-to-closed transition [s].
         lower: Lower joint limits of the 16 hand joints [rad].
         upper: Upper joint limits [rad].
+        preset: ``power`` (open hand -> fist) or ``pinch`` (thumb against index and middle).
     """
 
-    def __init__(self, close_time: float, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(self, close_time: float, lower: np.ndarray, upper: np.ndarray, preset: str = "power") -> None:
+        if preset not in PRESETS:
+            raise InvalidName("hand preset", preset, PRESETS)
         self.close_time = close_time
-        self.open = np.clip(OPEN, lower, upper)
-        self.closed = np.clip(CLOSED, lower, upper)
+        self.preset = preset
+        open_q, closed_q = PRESETS[preset]
+        self.open = np.clip(open_q, lower, upper)
+        self.closed = np.clip(closed_q, lower, upper)
         self.state = 0.0  # 0 open, 1 closed
 
     def reset(self, state: float = 0.0) -> None:

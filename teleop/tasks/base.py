@@ -25,6 +25,7 @@ class Task(abc.ABC):
     description: str = ""
     instruction: str = ""
     object_names: tuple[str, ...] = ()
+    hand_preset: str = "power"  # what the 0..1 hand command interpolates: "power" or "pinch"
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.default_config()
