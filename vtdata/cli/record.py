@@ -66,8 +66,9 @@ def run(args: argparse.Namespace) -> int:
     ok = sum(i.success for i in new)
     print(f"Recorded {len(new)} episode(s) of '{config.task}' ({ok} successful) into {config.out} ({total} in all).")
     print(f"Inspect it:   vtdata info {config.out}")
+    print(f"View it:      vtdata view {config.out} --episode 0   (Rerun; --save FILE.rrd without a display)")
     print(
         'Load it:      python -c "from lerobot.datasets.lerobot_dataset import LeRobotDataset; '
-        f"print(LeRobotDataset('vtdata/{config.out.name}', root='{config.out}'))\""
+        f"print(LeRobotDataset('vtdata/{config.out.name}', root='{config.out}', video_backend='pyav'))\""
     )
     return 0
