@@ -2,6 +2,7 @@
 
 import av
 import numpy as np
+import pytest
 from lerobot.datasets.video_utils import StreamingVideoEncoder
 
 from vtdata.encoding import SequentialVideoEncoder
@@ -46,3 +47,41 @@ def test_cancel_removes_temporaries(tmp_path):
     encoder.feed_frame("observation.images.a", _frames(2)[0])
     encoder.cancel_episode()
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},  # defaults: buffered episode, sequential encoder
+        {"sequential_encoding": False},  # LeRobot's thread-per-camera streaming encoder
+        {"streaming": False},  # PNG frames encoded at save_episode
+        {"buffer_episodes": False},  # frames handed to LeRobot as they arrive
+    ],
+)
+def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vtdata import schema
+    from vtdata.recorder import Recorder
+
+    features = schema.build_features((32, 48), (24, 32), ["box.x"])
+    rec = Recorder(tmp_path / "ds", features, 30, "test", rgb_encoder=video_encoder("h264"), **options)
+    rng = np.random.default_rng(0)
+    for episode in range(2):
+        for _ in range(12):
+            frame = {
+                schema.SCENE_KEY: rng.integers(0, 255, (32, 48, 3), dtype=np.uint8),
+                schema.STATE_KEY: np.zeros(31, np.float32),
+                schema.FORCE_KEY: np.zeros(12, np.float32),
+                schema.ENV_KEY: np.zeros(1, np.float32),
+                schema.ACTION_KEY: np.zeros(8, np.float32),
+                schema.SUCCESS_KEY: np.array([False]),
+                "task": "test",
+            }
+            for finger in ("thumb", "index", "middle", "ring"):
+                frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
+            rec.add_frame(frame)
+        rec.save_episode(seed=episode, task="test", mode="success", success=True)
+    ds = LeRobotDataset("vtdata/ds", root=tmp_path / "ds", video_backend="pyav")
+    assert ds.num_episodes == 2 and ds.num_frames == 24
+    assert ds[23][schema.tactile_key("ring")].shape == (3, 24, 32)
