@@ -293,10 +293,9 @@ class Recorder:
 
         from vtdata.encoding import VtdataLeRobotDataset
 
-        dataset_class = VtdataLeRobotDataset if self._sequential_encoding else LeRobotDataset
-
         if self._dataset is not None:
             raise VtdataError("begin_episode called twice without save_episode or discard_episode")
+        dataset_class = VtdataLeRobotDataset if self._sequential_encoding else LeRobotDataset
         common = {
             "streaming_encoding": self._streaming,
             "rgb_encoder": self._rgb_encoder,
@@ -349,16 +348,15 @@ class Recorder:
 
     def save_episode(self, seed: int, task: str, mode: str, success: bool) -> EpisodeInfo:
         """Write the current episode and make the folder a complete dataset again."""
-        if self._pending:
-            with deferred_signals():
+        if self._dataset is None and not self._pending:
+            raise VtdataError("save_episode called with no frames")
+        with deferred_signals():
+            if self._pending:  # buffered episode: open the write session and hand LeRobot every frame
                 self.begin_episode()
                 for frame in self._pending:
                     self._feed(frame)
                 self._pending.clear()
-        if self._dataset is None or self._frames == 0:
-            raise VtdataError("save_episode called with no frames")
-        info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), self._frames)
-        with deferred_signals():
+            info = EpisodeInfo(self.num_episodes, seed, task, mode, bool(success), self._frames)
             try:
                 self._dataset.save_episode()
             finally:
