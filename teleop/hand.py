@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from teleop.errors import InvalidName
@@ -15,7 +17,26 @@ CLOSED = np.array([0.0, 1.45, 1.0, 0.9] * 3 + [1.3, 0.4, 0.9, 0.9])
 # kinematics for a 9 cm (open) and 1 cm (closed) gap between the pads, ring finger tucked.
 PINCH_OPEN = np.array([0.0, 0.538, 0.966, -0.227] * 2 + [0.0, 0.3, 0.3, 0.3] + [1.396, 0.144, 0.497, -0.162])
 PINCH_CLOSED = np.array([0.0, 1.61, 0.232, -0.227] * 2 + [0.0, 0.3, 0.3, 0.3] + [1.396, 0.283, 0.589, -0.162])
-PRESETS: dict[str, tuple[np.ndarray, np.ndarray]] = {"power": (OPEN, CLOSED), "pinch": (PINCH_OPEN, PINCH_CLOSED)}
+# The index and middle medial joints move in the first part of the command only: opening from a
+# grip swings those fingers back about their base before they curl, so their medial links do not
+# press down on the held object (which squeezes it out of the hand like a pip).
+PINCH_SPAN = np.array([1.0, 1.0, 0.5, 1.0] * 2 + [1.0] * 8)
+
+
+@dataclass(frozen=True)
+class HandPreset:
+    """Joint targets at command 0 (open) and 1 (closed) [rad], and per joint the fraction of the
+    command range ``[0, span]`` over which it moves (1: all of it)."""
+
+    open: np.ndarray
+    closed: np.ndarray
+    span: np.ndarray
+
+
+PRESETS: dict[str, HandPreset] = {
+    "power": HandPreset(OPEN, CLOSED, np.ones(16)),
+    "pinch": HandPreset(PINCH_OPEN, PINCH_CLOSED, PINCH_SPAN),
+}
 
 
 class HandController:
@@ -33,9 +54,10 @@ class HandController:
             raise InvalidName("hand preset", preset, PRESETS)
         self.close_time = close_time
         self.preset = preset
-        open_q, closed_q = PRESETS[preset]
-        self.open = np.clip(open_q, lower, upper)
-        self.closed = np.clip(closed_q, lower, upper)
+        p = PRESETS[preset]
+        self.open = np.clip(p.open, lower, upper)
+        self.closed = np.clip(p.closed, lower, upper)
+        self.span = p.span
         self.state = 0.0  # 0 open, 1 closed
 
     def reset(self, state: float = 0.0) -> None:
@@ -50,6 +72,6 @@ class HandController:
 
     def targets(self) -> np.ndarray:
         """Joint targets for the current state, with a smoothstep easing between the presets [rad]."""
-        s = self.state
+        s = np.clip(self.state / self.span, 0.0, 1.0)
         eased = s * s * (3.0 - 2.0 * s)
         return self.open + eased * (self.closed - self.open)

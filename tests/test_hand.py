@@ -52,6 +52,21 @@ def test_hand_moves_smoothly_and_at_a_bounded_rate():
         HandController(0.6, np.zeros(16), np.ones(16), preset="claw")
 
 
+def test_pinch_swings_fingers_back_before_curling_them():
+    """Opening a pinch first turns index and middle about their base (medial joints still), so the
+    medial links do not press down on a held object."""
+    hand = HandController(0.6, np.full(16, -3.0), np.full(16, 3.0), preset="pinch")
+    hand.reset(1.0)
+    closed = hand.targets()
+    hand.reset(0.5)
+    half = hand.targets()
+    medial = [2, 6]  # index and middle medial joints
+    np.testing.assert_allclose(half[medial], closed[medial])
+    assert np.all(half[[1, 5]] < closed[[1, 5]] - 0.3)  # the base joints have opened
+    hand.reset(0.0)
+    np.testing.assert_allclose(hand.targets(), hand.open)
+
+
 def test_pinch_preset_lifts_a_cube():
     env = SimEnv(_CubeOnTable(), EnvConfig(render_camera=False, render_tactile=False))
     frame = env.reset(0)

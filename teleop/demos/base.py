@@ -101,6 +101,15 @@ class Demonstrator(abc.ABC):
     def plan(self, frame: Frame) -> list[Waypoint]:
         """Waypoints for this episode, from the first frame (privileged object poses allowed)."""
 
+    def reached(self, frame: Frame, index: int) -> None:
+        """Called when waypoint ``index`` is done; may rewrite the waypoints after it (closed-loop plans)."""
+        return None
+
+    @property
+    def cursor(self) -> tuple[np.ndarray, np.ndarray]:
+        """The commanded wrist pose (position [m], wxyz quaternion) the deltas have built up to."""
+        return self._cursor_pos.copy(), self._cursor_quat.copy()
+
     def reset(self, frame: Frame) -> None:
         self._cursor_pos = frame.wrist_pos.astype(np.float64).copy()
         self._cursor_quat = frame.wrist_quat.astype(np.float64).copy()
@@ -138,6 +147,7 @@ class Demonstrator(abc.ABC):
             if self._held >= wp.hold:
                 self._index += 1
                 self._held = 0.0
+                self.reached(frame, self._index - 1)
                 if self.rng.random() < 0.15:  # an occasional short hesitation between segments
                     self._pause = float(self.rng.uniform(0.1, 0.4))
         return Action(dpos=dpos, dquat=dquat, hand=wp.hand)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from teleop.demos.base import Demonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
+from teleop.demos.stack_cubes import StackCubesDemonstrator
 from teleop.demos.wipe_cloth import WipeClothDemonstrator
 from teleop.errors import InvalidName
 
@@ -12,6 +13,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "push": PushDemonstrator,
     "press_button": PressButtonDemonstrator,
     "wipe_cloth": WipeClothDemonstrator,
+    "stack_cubes": StackCubesDemonstrator,
 }
 
 

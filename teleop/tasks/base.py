@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from teleop.robot import HAND_PREFIX
+
 
 @dataclass
 class TaskConfig:
@@ -31,6 +33,7 @@ class Task(abc.ABC):
         self.config = config if config is not None else self.default_config()
         self._qpos_adr: list[int] = []
         self._body_ids: list[int] = []
+        self._hand_bodies: frozenset[int] = frozenset()
 
     @classmethod
     @abc.abstractmethod
@@ -50,6 +53,18 @@ class Task(abc.ABC):
             else -1
             for n in self.object_names
         ]
+        self._hand_bodies = frozenset(b for b in range(model.nbody) if model.body(b).name.startswith(HAND_PREFIX))
+
+    def touching(self, model: mujoco.MjModel, data: mujoco.MjData, body: int) -> set[int]:
+        """Ids of the bodies in contact with ``body`` now."""
+        n = data.ncon
+        b1 = model.geom_bodyid[data.contact.geom1[:n]]
+        b2 = model.geom_bodyid[data.contact.geom2[:n]]
+        return {int(o) for o in np.concatenate([b2[b1 == body], b1[b2 == body]])}
+
+    def hand_touches(self, model: mujoco.MjModel, data: mujoco.MjData, body: int) -> bool:
+        """Whether any link of the hand touches ``body`` (a released object is not touched)."""
+        return bool(self.touching(model, data, body) & self._hand_bodies)
 
     @abc.abstractmethod
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:

@@ -6,12 +6,14 @@ from teleop.errors import InvalidName
 from teleop.tasks.base import Task
 from teleop.tasks.press_button import PressButtonTask
 from teleop.tasks.push import PushTask
+from teleop.tasks.stack_cubes import StackCubesTask
 from teleop.tasks.wipe_cloth import WipeClothTask
 
 TASKS: dict[str, type[Task]] = {
     PushTask.name: PushTask,
     PressButtonTask.name: PressButtonTask,
     WipeClothTask.name: WipeClothTask,
+    StackCubesTask.name: StackCubesTask,
 }
 
 
