@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from teleop.demos.base import Demonstrator
+from teleop.demos.pick_place_plate import PickPlacePlateDemonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
 from teleop.demos.stack_cubes import StackCubesDemonstrator
@@ -14,6 +15,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "press_button": PressButtonDemonstrator,
     "wipe_cloth": WipeClothDemonstrator,
     "stack_cubes": StackCubesDemonstrator,
+    "pick_place_plate": PickPlacePlateDemonstrator,
 }
 
 

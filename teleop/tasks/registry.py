@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from teleop.errors import InvalidName
 from teleop.tasks.base import Task
+from teleop.tasks.pick_place_plate import PickPlacePlateTask
 from teleop.tasks.press_button import PressButtonTask
 from teleop.tasks.push import PushTask
 from teleop.tasks.stack_cubes import StackCubesTask
@@ -14,6 +15,7 @@ TASKS: dict[str, type[Task]] = {
     PressButtonTask.name: PressButtonTask,
     WipeClothTask.name: WipeClothTask,
     StackCubesTask.name: StackCubesTask,
+    PickPlacePlateTask.name: PickPlacePlateTask,
 }
 
 
