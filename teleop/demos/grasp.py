@@ -17,6 +17,7 @@ import numpy as np
 
 from teleop.demos.base import Demonstrator, Waypoint
 from teleop.env import Frame
+from teleop.tasks.base import up_axis
 
 # Palm site orientation at ARM_HOME (wxyz): palm down, thumb toward +y (tested against FK).
 GRASP_QUAT = np.array([-0.5, -0.5, -0.5, 0.5])
@@ -60,6 +61,17 @@ def _yawed(yaw: float) -> tuple[np.ndarray, np.ndarray]:
     return quat, rot
 
 
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3x3) taking unit vector ``a`` to unit vector ``b``."""
+    axis = np.cross(a, b)
+    sin, cos = float(np.linalg.norm(axis)), float(np.dot(a, b))
+    if sin < 1e-9:
+        return np.eye(3)
+    k = axis / sin
+    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + sin * skew + (1 - cos) * skew @ skew
+
+
 def wrist_for_grasp(centre: np.ndarray, width: float, yaw: float = 0.0) -> np.ndarray:
     """Wrist position that puts the pads around ``centre``, one face just inside the thumb [m]."""
     _, rot = _yawed(yaw)
@@ -83,6 +95,7 @@ class PickPlaceDemonstrator(Demonstrator):
     release_steps: tuple[float, ...] = (0.6,)  # hand commands while letting go, in order
     release_hold = 0.5  # time at each release step [s]
     release_shift = 0.022  # let go this far to the thumb side: the object rolls off the thumb pad [m]
+    straighten = False  # after lifting, turn the wrist so the object's z axis is vertical
 
     @abc.abstractmethod
     def grasp(self, frame: Frame) -> GraspPlan:
@@ -90,12 +103,22 @@ class PickPlaceDemonstrator(Demonstrator):
 
     @abc.abstractmethod
     def place(self, frame: Frame) -> np.ndarray:
-        """Where the object's position (its ``environment_state`` entry) should be at release [m]."""
+        """Where the held point (see :meth:`held_point`) should be at release [m]."""
+
+    def place_turn(self, frame: Frame) -> float:
+        """Turn about world z to give the held object before placing it [rad]; 0 by default."""
+        return 0.0
+
+    def held_point(self, frame: Frame) -> np.ndarray:
+        """The point of the object that :meth:`place` aims; by default its position [m]."""
+        return frame.env_state[7 * self._grasp.obj : 7 * self._grasp.obj + 3].astype(np.float64)
 
     def plan(self, frame: Frame) -> list[Waypoint]:
         rng = self.rng
         g = self.grasp(frame)
         self._grasp = g
+        self._above_index = -1
+        self._target = np.zeros(3)
         self._quat, rot = _yawed(g.yaw)
         centre = g.centre + rot @ np.array([rng.normal(0.0, 0.002), rng.normal(0.0, 0.002), 0.0])
         if self.mode == "miss":
@@ -110,34 +133,62 @@ class PickPlaceDemonstrator(Demonstrator):
         ]
 
     def reached(self, frame: Frame, index: int) -> None:
-        if index != 3:
-            return
-        # Lifted: plan the place from where the object sits relative to the commanded wrist.
-        obj = frame.env_state[7 * self._grasp.obj : 7 * self._grasp.obj + 3].astype(np.float64)
+        if index == 3:  # lifted: plan the carry from where the object sits in the hand
+            self._plan_place(frame, index)
+        elif index == self._above_index and self.straighten:  # above the target: look again
+            offset, q = self._aim(frame, self.cursor[1], 0.0)
+            self.waypoints[index + 1 :] = self._descent(offset, q)
+
+    def _aim(self, frame: Frame, quat: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
+        """Held point relative to the commanded wrist, and the wrist orientation, after the corrections."""
+        offset = self.held_point(frame) - self.cursor[0]
+        q = quat.copy()
+        if self.straighten:  # turn the wrist so the held object's axis is vertical again
+            obj = frame.env_state[7 * self._grasp.obj : 7 * self._grasp.obj + 7].astype(np.float64)
+            corr = _rotation_between(up_axis(obj[3:7]), np.array([0.0, 0.0, 1.0]))
+            offset = corr @ offset
+            cq = np.zeros(4)
+            mujoco.mju_mat2Quat(cq, corr.ravel())
+            mujoco.mju_mulQuat(q, cq, quat)
+        if turn:  # and about world z, to line the object up with where it goes
+            _, rz = _yawed(turn)
+            offset = rz @ offset
+            qz, q0 = np.array([np.cos(turn / 2), 0.0, 0.0, np.sin(turn / 2)]), q.copy()
+            mujoco.mju_mulQuat(q, qz, q0)
+        return offset, q
+
+    def _plan_place(self, frame: Frame, index: int) -> None:
         cursor, _ = self.cursor
-        offset = obj - cursor
+        offset, q = self._aim(frame, self._quat, self.place_turn(frame))
         target = self.place(frame).astype(np.float64)
         if self.mode == "misalign":
             angle = self.rng.uniform(-np.pi, np.pi)
             target = target + self.misalign_offset * np.array([np.cos(angle), np.sin(angle), 0.0])
         target[:2] += self.rng.normal(0.0, 0.0015, size=2)
         _, rot = _yawed(self._grasp.yaw)
-        target += rot @ np.array([0.0, self.release_shift, 0.0])  # it will roll off the thumb this far
-        q, up = self._quat, np.array([0.0, 0.0, 1.0])
-        above = target - offset + self.carry_clearance * up
-        carry_z = max(above[2], cursor[2])
-        release = target - offset + self.release_clearance * up
-        place = [
-            Waypoint(np.array([*above[:2], carry_z]), q, 1.0, speed=0.2, hold=0.3),
-            Waypoint(above, q, 1.0, speed=0.1, hold=0.3),
+        self._target = target + rot @ np.array([0.0, self.release_shift, 0.0])  # it rolls off the thumb this far
+        above = self._target - offset + np.array([0.0, 0.0, self.carry_clearance])
+        carry = np.array([*above[:2], max(above[2], cursor[2])])
+        place = [Waypoint(carry, q, 1.0, speed=0.2, hold=0.3), Waypoint(above, q, 1.0, speed=0.1, hold=0.3)]
+        self._above_index = index + len(place)
+        place += self._descent(offset, q)
+        if self.mode == "drop":  # the grip gives way halfway to the target
+            midway = 0.5 * (cursor + carry)
+            place = [
+                Waypoint(midway, q, 1.0, speed=0.2),
+                Waypoint(midway, q, 0.0, speed=0.2, hold=0.8),
+                Waypoint(midway + np.array([0.0, 0.0, 0.08]), q, 0.0, speed=0.1, hold=0.3),
+            ]
+        self.waypoints[index + 1 :] = place
+
+    def _descent(self, offset: np.ndarray, q: np.ndarray) -> list[Waypoint]:
+        """Lower the held point onto the target, let go gently, back off upward."""
+        up = np.array([0.0, 0.0, 1.0])
+        release = self._target - offset + self.release_clearance * up
+        return [
             Waypoint(release, q, 1.0, speed=self.place_speed, hold=0.3),
-            # let go gently: open in steps, back off upward half open, then open fully
+            # open part way, back off upward, then open fully
             *[Waypoint(release, q, h, speed=0.1, hold=self.release_hold) for h in self.release_steps],
             Waypoint(release + 0.05 * up, q, self.release_steps[-1], speed=0.05, hold=0.1),
             Waypoint(release + 0.1 * up, q, 0.0, speed=0.1, hold=0.3),
         ]
-        if self.mode == "drop":  # the grip gives way halfway to the target
-            midway = 0.5 * (cursor + np.array([*above[:2], carry_z]))
-            place = [Waypoint(midway, q, 1.0, speed=0.2), Waypoint(midway, q, 0.0, speed=0.2, hold=0.8), place[-1]]
-            place[-1] = Waypoint(midway + 0.08 * up, q, 0.0, speed=0.1, hold=0.3)
-        self.waypoints[index + 1 :] = place

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from teleop.demos.base import Demonstrator
+from teleop.demos.insert_table_leg import InsertTableLegDemonstrator
 from teleop.demos.pick_place_plate import PickPlacePlateDemonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
@@ -16,6 +17,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "wipe_cloth": WipeClothDemonstrator,
     "stack_cubes": StackCubesDemonstrator,
     "pick_place_plate": PickPlacePlateDemonstrator,
+    "insert_table_leg": InsertTableLegDemonstrator,
 }
 
 

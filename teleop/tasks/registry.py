@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from teleop.errors import InvalidName
 from teleop.tasks.base import Task
+from teleop.tasks.insert_table_leg import InsertTableLegTask
 from teleop.tasks.pick_place_plate import PickPlacePlateTask
 from teleop.tasks.press_button import PressButtonTask
 from teleop.tasks.push import PushTask
@@ -16,6 +17,7 @@ TASKS: dict[str, type[Task]] = {
     WipeClothTask.name: WipeClothTask,
     StackCubesTask.name: StackCubesTask,
     PickPlacePlateTask.name: PickPlacePlateTask,
+    InsertTableLegTask.name: InsertTableLegTask,
 }
 
 
