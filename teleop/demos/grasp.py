@@ -119,6 +119,7 @@ class PickPlaceDemonstrator(Demonstrator):
         self._grasp = g
         self._above_index = -1
         self._target = np.zeros(3)
+        self._offset = np.zeros(3)
         self._quat, rot = _yawed(g.yaw)
         centre = g.centre + rot @ np.array([rng.normal(0.0, 0.002), rng.normal(0.0, 0.002), 0.0])
         if self.mode == "miss":
@@ -137,7 +138,8 @@ class PickPlaceDemonstrator(Demonstrator):
             self._plan_place(frame, index)
         elif index == self._above_index and self.straighten:  # above the target: look again
             offset, q = self._aim(frame, self.cursor[1], 0.0)
-            self.waypoints[index + 1 :] = self._descent(offset, q)
+            if np.linalg.norm(offset - self._offset) < 0.03:  # (unless it has slipped out of the hand)
+                self.waypoints[index + 1 :] = self._descent(offset, q)
 
     def _aim(self, frame: Frame, quat: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
         """Held point relative to the commanded wrist, and the wrist orientation, after the corrections."""
@@ -160,6 +162,7 @@ class PickPlaceDemonstrator(Demonstrator):
     def _plan_place(self, frame: Frame, index: int) -> None:
         cursor, _ = self.cursor
         offset, q = self._aim(frame, self._quat, self.place_turn(frame))
+        self._offset = offset
         target = self.place(frame).astype(np.float64)
         if self.mode == "misalign":
             angle = self.rng.uniform(-np.pi, np.pi)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from teleop.demos.base import Demonstrator
+from teleop.demos.insert_lampshade import InsertLampshadeDemonstrator
 from teleop.demos.insert_table_leg import InsertTableLegDemonstrator
 from teleop.demos.pick_place_plate import PickPlacePlateDemonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
@@ -18,6 +19,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "stack_cubes": StackCubesDemonstrator,
     "pick_place_plate": PickPlacePlateDemonstrator,
     "insert_table_leg": InsertTableLegDemonstrator,
+    "insert_lampshade": InsertLampshadeDemonstrator,
 }
 
 

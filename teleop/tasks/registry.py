@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from teleop.errors import InvalidName
 from teleop.tasks.base import Task
+from teleop.tasks.insert_lampshade import InsertLampshadeTask
 from teleop.tasks.insert_table_leg import InsertTableLegTask
 from teleop.tasks.pick_place_plate import PickPlacePlateTask
 from teleop.tasks.press_button import PressButtonTask
@@ -18,6 +19,7 @@ TASKS: dict[str, type[Task]] = {
     StackCubesTask.name: StackCubesTask,
     PickPlacePlateTask.name: PickPlacePlateTask,
     InsertTableLegTask.name: InsertTableLegTask,
+    InsertLampshadeTask.name: InsertLampshadeTask,
 }
 
 
