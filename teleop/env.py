@@ -215,6 +215,7 @@ class SimEnv:
                 samples.append(self._sense())
         if not np.all(np.isfinite(self.data.qpos)):
             raise TeleopError(f"Physics diverged at step {k} (non-finite joint positions)")
+        self.task.after_step(self.model, self.data)
         self._step_index += 1
         if not samples:  # cannot happen for rates >= the control rate; kept for safety
             samples.append(self._sense())

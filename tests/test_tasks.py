@@ -75,3 +75,19 @@ def test_button_success_latches_after_the_click():
     assert task.success(env.model, env.data)
     env.reset(0)
     assert not env.task.success(env.model, env.data)
+
+
+def test_scribbled_ink_is_seen_by_the_scene_camera():
+    env = SimEnv("scribble_marker", EnvConfig(render_tactile=False))
+    result = run_episode(env, demos.load("scribble_marker", "success", env.config.ctrl_dt, seed=0), 0, 900, None)
+    task = env.task
+    assert result.success and task.trace_length >= 0.1
+    inked = task._ink[: task._used]
+    with_ink = env.camera.render(env.data).astype(np.int16)
+    env.model.geom_rgba[inked, 3] = 0.0  # hide the ink, render the same state again
+    without = env.camera.render(env.data).astype(np.int16)
+    changed = np.abs(with_ink - without).sum(axis=2) > 60
+    assert changed.sum() >= 25, changed.sum()  # the trace covers a visible patch of pixels
+    env.reset(1)
+    assert task.trace_length == 0.0 and np.all(env.model.geom_rgba[task._ink, 3] == 0.0)  # reset wipes the paper
+    env.close()

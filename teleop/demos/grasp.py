@@ -118,7 +118,7 @@ class PickPlaceDemonstrator(Demonstrator):
         g = self.grasp(frame)
         self._grasp = g
         self._above_index = -1
-        self._target = np.zeros(3)
+        self.target = np.zeros(3)
         self._offset = np.zeros(3)
         self._quat, rot = _yawed(g.yaw)
         centre = g.centre + rot @ np.array([rng.normal(0.0, 0.002), rng.normal(0.0, 0.002), 0.0])
@@ -139,7 +139,7 @@ class PickPlaceDemonstrator(Demonstrator):
         elif index == self._above_index and self.straighten:  # above the target: look again
             offset, q = self._aim(frame, self.cursor[1], 0.0)
             if np.linalg.norm(offset - self._offset) < 0.03:  # (unless it has slipped out of the hand)
-                self.waypoints[index + 1 :] = self._descent(offset, q)
+                self.waypoints[index + 1 :] = self.at_target(offset, q)
 
     def _aim(self, frame: Frame, quat: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
         """Held point relative to the commanded wrist, and the wrist orientation, after the corrections."""
@@ -169,12 +169,12 @@ class PickPlaceDemonstrator(Demonstrator):
             target = target + self.misalign_offset * np.array([np.cos(angle), np.sin(angle), 0.0])
         target[:2] += self.rng.normal(0.0, 0.0015, size=2)
         _, rot = _yawed(self._grasp.yaw)
-        self._target = target + rot @ np.array([0.0, self.release_shift, 0.0])  # it rolls off the thumb this far
-        above = self._target - offset + np.array([0.0, 0.0, self.carry_clearance])
+        self.target = target + rot @ np.array([0.0, self.release_shift, 0.0])  # it rolls off the thumb this far
+        above = self.target - offset + np.array([0.0, 0.0, self.carry_clearance])
         carry = np.array([*above[:2], max(above[2], cursor[2])])
         place = [Waypoint(carry, q, 1.0, speed=0.2, hold=0.3), Waypoint(above, q, 1.0, speed=0.1, hold=0.3)]
         self._above_index = index + len(place)
-        place += self._descent(offset, q)
+        place += self.at_target(offset, q)
         if self.mode == "drop":  # the grip gives way halfway to the target
             midway = 0.5 * (cursor + carry)
             place = [
@@ -184,10 +184,15 @@ class PickPlaceDemonstrator(Demonstrator):
             ]
         self.waypoints[index + 1 :] = place
 
-    def _descent(self, offset: np.ndarray, q: np.ndarray) -> list[Waypoint]:
-        """Lower the held point onto the target, let go gently, back off upward."""
+    def at_target(self, offset: np.ndarray, q: np.ndarray) -> list[Waypoint]:
+        """From above the target: lower the held point onto it, let go gently, back off upward.
+
+        Args:
+            offset: Held point relative to the commanded wrist [m].
+            q: Wrist orientation to keep, wxyz.
+        """
         up = np.array([0.0, 0.0, 1.0])
-        release = self._target - offset + self.release_clearance * up
+        release = self.target - offset + self.release_clearance * up
         return [
             Waypoint(release, q, 1.0, speed=self.place_speed, hold=0.3),
             # open part way, back off upward, then open fully

@@ -8,6 +8,7 @@ from teleop.demos.insert_table_leg import InsertTableLegDemonstrator
 from teleop.demos.pick_place_plate import PickPlacePlateDemonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
+from teleop.demos.scribble_marker import ScribbleMarkerDemonstrator
 from teleop.demos.stack_cubes import StackCubesDemonstrator
 from teleop.demos.wipe_cloth import WipeClothDemonstrator
 from teleop.errors import InvalidName
@@ -20,6 +21,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "pick_place_plate": PickPlacePlateDemonstrator,
     "insert_table_leg": InsertTableLegDemonstrator,
     "insert_lampshade": InsertLampshadeDemonstrator,
+    "scribble_marker": ScribbleMarkerDemonstrator,
 }
 
 

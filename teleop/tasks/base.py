@@ -74,6 +74,10 @@ class Task(abc.ABC):
     def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
         """Whether the task is achieved in the current state."""
 
+    def after_step(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Called after every control step's physics (tasks with state beyond the bodies update it here)."""
+        return None
+
     def environment_state(self, data: mujoco.MjData) -> np.ndarray:
         """World position (3) and wxyz quaternion (4) of every object body, concatenated."""
         if not self._body_ids:
