@@ -92,6 +92,7 @@ class PickPlaceDemonstrator(Demonstrator):
     release_clearance = -0.004  # height of the object above its place point when opening (< 0: pressed down) [m]
     misalign_offset = 0.03  # [m]
     place_speed = 0.06  # lowering speed onto the place point [m/s]
+    carry_speed = 0.2  # [m/s]
     release_steps: tuple[float, ...] = (0.6,)  # hand commands while letting go, in order
     release_hold = 0.5  # time at each release step [s]
     release_shift = 0.022  # let go this far to the thumb side: the object rolls off the thumb pad [m]
@@ -172,7 +173,10 @@ class PickPlaceDemonstrator(Demonstrator):
         self.target = target + rot @ np.array([0.0, self.release_shift, 0.0])  # it rolls off the thumb this far
         above = self.target - offset + np.array([0.0, 0.0, self.carry_clearance])
         carry = np.array([*above[:2], max(above[2], cursor[2])])
-        place = [Waypoint(carry, q, 1.0, speed=0.2, hold=0.3), Waypoint(above, q, 1.0, speed=0.1, hold=0.3)]
+        place = [
+            Waypoint(carry, q, 1.0, speed=self.carry_speed, hold=0.3),
+            Waypoint(above, q, 1.0, speed=0.1, hold=0.3),
+        ]
         self._above_index = index + len(place)
         place += self.at_target(offset, q)
         if self.mode == "drop":  # the grip gives way halfway to the target

@@ -8,6 +8,7 @@ from teleop.demos.insert_table_leg import InsertTableLegDemonstrator
 from teleop.demos.pick_place_plate import PickPlacePlateDemonstrator
 from teleop.demos.press_button import PressButtonDemonstrator
 from teleop.demos.push import PushDemonstrator
+from teleop.demos.rack_plate import RackPlateDemonstrator
 from teleop.demos.scribble_marker import ScribbleMarkerDemonstrator
 from teleop.demos.stack_cubes import StackCubesDemonstrator
 from teleop.demos.wipe_cloth import WipeClothDemonstrator
@@ -22,6 +23,7 @@ DEMOS: dict[str, type[Demonstrator]] = {
     "insert_table_leg": InsertTableLegDemonstrator,
     "insert_lampshade": InsertLampshadeDemonstrator,
     "scribble_marker": ScribbleMarkerDemonstrator,
+    "rack_plate": RackPlateDemonstrator,
 }
 
 

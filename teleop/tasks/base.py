@@ -103,8 +103,13 @@ def yaw_quat(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
 
-def up_axis(quat: np.ndarray) -> np.ndarray:
-    """The body's z axis in the world frame, from its wxyz quaternion."""
+def body_axis(quat: np.ndarray, k: int) -> np.ndarray:
+    """The body's axis ``k`` (0 x, 1 y, 2 z) in the world frame, from its wxyz quaternion."""
     mat = np.zeros(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=np.float64))
-    return mat.reshape(3, 3)[:, 2]
+    return mat.reshape(3, 3)[:, k]
+
+
+def up_axis(quat: np.ndarray) -> np.ndarray:
+    """The body's z axis in the world frame, from its wxyz quaternion."""
+    return body_axis(quat, 2)

@@ -9,6 +9,7 @@ from teleop.tasks.insert_table_leg import InsertTableLegTask
 from teleop.tasks.pick_place_plate import PickPlacePlateTask
 from teleop.tasks.press_button import PressButtonTask
 from teleop.tasks.push import PushTask
+from teleop.tasks.rack_plate import RackPlateTask
 from teleop.tasks.scribble_marker import ScribbleMarkerTask
 from teleop.tasks.stack_cubes import StackCubesTask
 from teleop.tasks.wipe_cloth import WipeClothTask
@@ -22,6 +23,7 @@ TASKS: dict[str, type[Task]] = {
     InsertTableLegTask.name: InsertTableLegTask,
     InsertLampshadeTask.name: InsertLampshadeTask,
     ScribbleMarkerTask.name: ScribbleMarkerTask,
+    RackPlateTask.name: RackPlateTask,
 }
 
 

@@ -1,0 +1,43 @@
+"""Scripted dish racking: pinch the plate's top rim, lift it from its stand, lower it into a slot."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw
+from teleop.env import Frame
+
+PLATE_RADIUS, PLATE_THICKNESS, BASE_HEIGHT = 0.07, 0.02, 0.01
+SLOT_PITCH, SLOTS = 0.04, 3
+
+
+class RackPlateDemonstrator(PickPlaceDemonstrator):
+    """Modes: ``success``; ``miss`` (closes above the plate); ``drop`` (lets it fall on the way);
+    ``misalign`` (lowers it 10 cm off the chosen slot, beside the rack)."""
+
+    failure_modes = ("miss", "drop", "misalign")
+    misalign_offset = 0.1
+    carry_clearance = 0.05
+    place_speed = 0.05
+    carry_speed = 0.12  # a plate held by its rim swings: carry it slowly
+    max_rot_speed = 0.6  # [rad/s]
+    release_shift = 0.0  # the slot holds it
+    straighten = True
+
+    def grasp(self, frame: Frame) -> GraspPlan:
+        plate = frame.env_state[:7].astype(np.float64)
+        centre = plate[:3] + np.array([0.0, 0.0, PLATE_RADIUS - 0.025])
+        return GraspPlan(obj=0, centre=centre, width=PLATE_THICKNESS, yaw=face_yaw(plate[3:7], symmetry=2))
+
+    def place_turn(self, frame: Frame) -> float:
+        """Line the plate's faces up with the slots (both are 2-fold symmetric)."""
+        turn = face_yaw(frame.env_state[10:14], 2) - face_yaw(frame.env_state[3:7], 2)
+        return float((turn + np.pi / 2) % np.pi - np.pi / 2)
+
+    def place(self, frame: Frame) -> np.ndarray:
+        """A slot's centre, the plate resting on the rack's base; a random slot per episode."""
+        rack = frame.env_state[7:14].astype(np.float64)
+        yaw = face_yaw(rack[3:7], 1)
+        slot = (self.rng.integers(SLOTS) - (SLOTS - 1) / 2) * SLOT_PITCH
+        along = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        return rack[:3] + slot * along + np.array([0.0, 0.0, BASE_HEIGHT + PLATE_RADIUS])
