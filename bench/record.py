@@ -1,6 +1,6 @@
 """Real-time factor of recording: simulated seconds recorded per wall second, one process.
 
-Usage: python bench/record.py [--task push|press_button|all] [--episodes 2] [--codec h264]
+Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264]
 Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON
 object with every task's figures.
 """

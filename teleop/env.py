@@ -42,7 +42,7 @@ class EnvConfig:
         hand_close_time: Time for the hand to go from open to closed [s].
         arm_noise: Std of the random offset added to the arm's home joints on reset [rad].
         render_camera: Render the scene camera (off for fast headless rollouts).
-        render_tactile: Render tactile images (wrenches are always computed).
+        render_tactile: Render tactile images (off: wrenches only, no rays cast).
         arm_visual: How the camera shows the Panda: ``"hull"`` (fast) or ``"mesh"`` (detailed).
         menagerie_root: Optional Menagerie-shaped folder; ``None`` loads through mujoco_menagerie.
     """
@@ -228,10 +228,10 @@ class SimEnv:
         images: dict[str, np.ndarray] = {}
         forces = np.zeros((4, 3), dtype=np.float32)
         for k, sensor in enumerate(self.sensors):
-            image, wrench = sensor.render(m, d)
             if self.config.render_tactile:
-                images[sensor.tip.finger] = image
-            forces[k] = wrench
+                images[sensor.tip.finger], forces[k] = sensor.render(m, d)
+            else:
+                forces[k] = sensor.wrench(m, d)
         self.timings["tactile"] += time.perf_counter() - t0
         return TactileSample(float(d.time - self._t0), images, forces.ravel())
 

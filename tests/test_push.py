@@ -3,7 +3,7 @@ import pytest
 
 from teleop import demos
 from teleop.errors import InvalidName
-from teleop.tasks import load, names
+from teleop.tasks import TASKS, load, names
 from vtdata.collect import assign_modes, run_episode
 
 SEEDS = range(10)
@@ -39,7 +39,7 @@ def test_reset_randomizes_object_and_robot(fast_push_env):
 
 
 def test_unknown_task_and_mode_list_the_valid_names():
-    with pytest.raises(InvalidName, match="Available tasks: press_button, push, wipe_cloth"):
+    with pytest.raises(InvalidName, match="Available tasks: " + ", ".join(sorted(TASKS))):
         load("pusj")
     with pytest.raises(InvalidName, match="hover, success, topple"):
         demos.load("push", "wobble")

@@ -15,6 +15,7 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from teleop.errors import InvalidName
+from teleop.tasks import TASKS
 from vtdata import schema
 from vtdata.cli import main as cli_main
 from vtdata.collect import RecordConfig, record
@@ -105,7 +106,7 @@ def test_existing_folder_is_refused_without_resume_or_overwrite(dataset, capsys)
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
-        (["record", "--task", "fly"], "Available tasks: press_button, push, wipe_cloth"),
+        (["record", "--task", "fly"], "Available tasks: " + ", ".join(sorted(TASKS))),
         (["record", "--episodes", "0"], "--episodes must be >= 1"),
         (["record", "--failure-rate", "1.5"], "--failure-rate must be in [0, 1]"),
         (["record", "--codec", "divx"], "Available codecs"),

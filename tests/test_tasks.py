@@ -91,3 +91,21 @@ def test_scribbled_ink_is_seen_by_the_scene_camera():
     env.reset(1)
     assert task.trace_length == 0.0 and np.all(env.model.geom_rgba[task._ink, 3] == 0.0)  # reset wipes the paper
     env.close()
+
+
+def test_wrench_only_sensing_matches_the_full_render():
+    """Without tactile images the sensors skip their rays; the wrenches are the same."""
+    forces = []
+    for render in (True, False):
+        env = SimEnv("stack_cubes", EnvConfig(render_camera=False, render_tactile=render))
+        demo = demos.load("stack_cubes", "success", env.config.ctrl_dt, seed=0)
+        frame = env.reset(0)
+        demo.reset(frame)
+        trace = []
+        for _ in range(110):  # through the grasp
+            frame = env.step(demo.act(frame))
+            trace.append(frame.tactile_force)
+        forces.append(np.array(trace))
+        assert bool(frame.tactile) == render
+    assert np.abs(forces[0]).max() > 1.0  # the pads do press the cube
+    np.testing.assert_array_equal(forces[0], forces[1])

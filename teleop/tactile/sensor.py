@@ -50,6 +50,14 @@ class TactileSensor:
         rng = np.random.default_rng(seed)
         self.noise = optics.NoiseSource(self.config.noise_std, self.background.size, rng)
 
+    def wrench(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """Only the wrench ``(normal, shear_x, shear_y)`` [N], without the image (no rays cast)."""
+        t0 = time.perf_counter()
+        force, _ = contact_force_world(model, data, self.tip_geoms)
+        wrench = sensor_wrench(force, data.site_xmat[self.site_id].reshape(3, 3))
+        self.timings["wrench"] += time.perf_counter() - t0
+        return wrench.astype(np.float32)
+
     def render(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Image ``uint8 (H, W, 3)`` and wrench ``(normal, shear_x, shear_y)`` [N] of the current state."""
         cfg = self.config

@@ -45,7 +45,7 @@ class ScribbleMarkerConfig(TaskConfig):
     ink_width: float = 0.006
     ink_spacing: float = 0.003
     ink_gap: float = 0.0015
-    max_ink: int = 300
+    max_ink: int = 160
     x_range: tuple[float, float] = (0.48, 0.60)
     y_range: tuple[float, float] = (-0.15, 0.15)
     min_separation: float = 0.2
