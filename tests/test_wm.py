@@ -1,0 +1,156 @@
+"""The world model's predictor and training loop: shapes, causality, overfitting, exact resume."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+
+from vtwm.model import PRESETS, ConfigError, WorldModel, preset
+from vtwm.train import LatentEpisodes, TrainConfig, Trainer, get_lr
+
+
+def _inputs(cfg, b=2, t=4, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    vision = torch.randn(b, t, cfg.vision_tokens, cfg.vision_dim, generator=g)
+    actions = torch.randn(b, t, cfg.action_chunk, cfg.action_dim, generator=g)
+    tactile = torch.randn(b, t, cfg.tactile_tokens, cfg.tactile_dim, generator=g) if cfg.use_tactile else None
+    return vision, actions, tactile
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_predicts_next_latents_of_the_right_shape(name):
+    cfg = preset(name)
+    torch.manual_seed(0)
+    model = WorldModel(cfg).eval()
+    vision, actions, tactile = _inputs(cfg, b=1, t=2)
+    with torch.no_grad():
+        pv, pt = model(vision, actions, tactile)
+    assert pv.shape == vision.shape and pt.shape == tactile.shape
+    assert torch.isfinite(pv).all() and torch.isfinite(pt).all()
+    if name == "paper":  # sized like the paper's trained predictor
+        assert 85e6 < model.num_params() < 105e6, model.num_params()
+
+
+def test_predictions_are_causal_in_frames_and_actions():
+    cfg = preset("tiny")
+    torch.manual_seed(0)
+    model = WorldModel(cfg).eval()
+    vision, actions, tactile = _inputs(cfg, t=6)
+    with torch.no_grad():
+        base_v, base_t = model(vision, actions, tactile)
+        for k in (2, 4):
+            v2, a2, t2 = vision.clone(), actions.clone(), tactile.clone()
+            v2[:, k] += 1.0
+            a2[:, k] += 1.0
+            t2[:, k] += 1.0
+            pv, pt = model(v2, a2, t2)
+            torch.testing.assert_close(pv[:, :k], base_v[:, :k])  # earlier predictions are unchanged
+            torch.testing.assert_close(pt[:, :k], base_t[:, :k])
+            assert (pv[:, k:] - base_v[:, k:]).abs().amax() > 1e-3  # later ones do change
+            # the action taken at step k alone already changes the prediction of step k+1
+            a3 = actions.clone()
+            a3[:, k] += 1.0
+            assert (model(vision, a3, tactile)[0][:, k] - base_v[:, k]).abs().amax() > 1e-4
+
+
+def test_vision_only_model_has_no_tactile_inputs_or_heads():
+    cfg = preset("tiny", use_tactile=False)
+    model = WorldModel(cfg)
+    names = [n for n, _ in model.named_parameters()]
+    assert not any("tactile" in n for n in names)
+    vision, actions, _ = _inputs(cfg)
+    pv, pt = model(vision, actions)
+    assert pt is None and pv.shape == vision.shape
+    with pytest.raises(ConfigError, match="no tactile"):
+        model(vision, actions, torch.zeros(2, 4, 16, 16))
+    assert model.num_params() < WorldModel(preset("tiny")).num_params()
+
+
+def test_batched_rollout_matches_step_by_step_prediction():
+    cfg = preset("tiny", context=5)
+    torch.manual_seed(0)
+    model = WorldModel(cfg).eval()
+    vision, _, tactile = _inputs(cfg, b=1, t=3)
+    k, horizon = 4, 4
+    actions = torch.randn(k, 3 - 1 + horizon, cfg.action_chunk, cfg.action_dim)
+    rv, rt = model.rollout(vision[0], actions, tactile[0])
+    assert rv.shape == (k, horizon, cfg.vision_tokens, cfg.vision_dim)
+    assert rt.shape == (k, horizon, cfg.tactile_tokens, cfg.tactile_dim)
+    for j in (0, 3):  # one candidate at a time, feeding predictions back by hand (context window of 5)
+        vis, tac = vision[0].clone(), tactile[0].clone()
+        for h in range(horizon):
+            n = vis.shape[0]
+            lo = max(0, n - cfg.context)
+            with torch.no_grad():
+                pv, pt = model(vis[None, lo:], actions[j : j + 1, lo:n], tac[None, lo:])
+            torch.testing.assert_close(rv[j, h], pv[0, -1], atol=1e-5, rtol=1e-5)
+            vis, tac = torch.cat([vis, pv[0, -1:]]), torch.cat([tac, pt[0, -1:]])
+    assert not torch.allclose(rv[0], rv[3])  # different actions, different futures
+
+
+def test_learning_rate_warms_up_then_decays_to_the_floor():
+    cfg = TrainConfig(steps=100, warmup=10, lr=1e-3, min_lr=1e-5)
+    lrs = [get_lr(s, cfg) for s in range(101)]
+    assert lrs[0] < lrs[5] < lrs[9] == pytest.approx(1e-3)
+    assert all(a >= b for a, b in itertools.pairwise(lrs[10:]))
+    assert lrs[100] == pytest.approx(1e-5)
+
+
+def _episode(t=40, seed=0):
+    """Synthetic latents with action-driven vision dynamics and touch that follows vision."""
+    rng = np.random.default_rng(seed)
+    actions = rng.normal(0, 1, (t, 5, 8)).astype(np.float32)
+    v = np.zeros((t, 4, 16), np.float32)
+    tac = np.zeros((t, 4, 16), np.float32)
+    v[0], tac[0] = rng.normal(0, 1, (4, 16)), rng.normal(0, 1, (4, 16))
+    w = rng.normal(0, 0.3, (8, 16)).astype(np.float32)
+    for k in range(t - 1):
+        v[k + 1] = 0.9 * v[k] + actions[k].mean(0) @ w
+        tac[k + 1] = 0.8 * tac[k] + 0.5 * np.tanh(v[k])
+    return v, actions, tac
+
+
+def _small(**kw):
+    return preset("tiny", vision_tokens=4, tactile_tokens=4, context=6, **kw)
+
+
+def test_tiny_model_overfits_one_episode(tmp_path):
+    v, a, t = _episode()
+    data = LatentEpisodes([v], [a], [t], "synthetic")
+    cfg = TrainConfig(steps=400, batch_size=4, lr=1e-2, warmup=10, horizon=2, val_fraction=0.0, ckpt_every=10_000)
+    rows = Trainer(data, _small(), cfg, tmp_path).fit(progress=False)
+    first, last = rows[0]["loss"], np.mean([r["loss"] for r in rows[-10:]])
+    assert first / last >= 10, (first, last)
+    assert {"tf_vision", "tf_tactile", "sample_vision", "sample_tactile"} <= set(rows[-1])
+    assert (tmp_path / "ckpt.pt").exists() and len((tmp_path / "log.jsonl").read_text().splitlines()) == 400
+
+
+def test_resume_reproduces_the_next_loss(tmp_path):
+    episodes = [_episode(seed=s) for s in range(4)]
+    data = LatentEpisodes([e[0] for e in episodes], [e[1] for e in episodes], [e[2] for e in episodes], "synthetic")
+    cfg = TrainConfig(steps=12, batch_size=2, warmup=2, horizon=2, val_fraction=0.25, eval_every=6, ckpt_every=6)
+    full = Trainer(data, _small(), cfg, tmp_path / "full").fit(progress=False)
+    Trainer(data, _small(), cfg, tmp_path / "part").fit(progress=False, stop_at=6)  # interrupted at step 6
+    resumed = Trainer(data, _small(), cfg, tmp_path / "part")
+    resumed.load(tmp_path / "part" / "ckpt.pt")
+    assert resumed.step == 6
+    rows = resumed.fit(progress=False)
+    assert rows[0]["loss"] == full[6]["loss"] and rows[-1]["loss"] == full[-1]["loss"]
+    assert "val_tf_tactile" in full[5] and "val_tf_vision" in full[5]  # validation per modality
+    other = LatentEpisodes(data.vision, data.actions, data.tactile, "another-encoder")
+    with pytest.raises(ConfigError, match="another-encoder"):
+        Trainer(other, _small(), cfg, tmp_path / "x").load(tmp_path / "part" / "ckpt.pt")
+
+
+def test_bad_settings_name_what_is_valid():
+    with pytest.raises(ConfigError, match="Available presets: paper, tiny"):
+        preset("huge")
+    with pytest.raises(ConfigError, match="Valid keys"):
+        preset("tiny", widht=3)
+    with pytest.raises(ConfigError, match="heads"):
+        preset("tiny", width=30, heads=4)
+    with pytest.raises(ConfigError, match="warmup"):
+        TrainConfig(steps=10, warmup=10)

@@ -1,0 +1,301 @@
+"""The visuo-tactile world model's predictor: factorized space-time attention over vision and touch
+tokens, cross-attending to action tokens (after VT-WM).
+
+Shapes: B batch, T timesteps (6 Hz), Sv vision tokens and St tactile tokens per step (all four
+sensors), A action tokens per step (the 30 Hz actions of one 6 Hz step), W model width.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F  # noqa: N812
+
+
+class ConfigError(ValueError):
+    """An invalid world-model setting; the message names the setting and what would be valid."""
+
+
+@dataclass
+class WMConfig:
+    """Predictor settings.
+
+    Attributes:
+        vision_tokens: Vision latent tokens per frame (Sv).
+        vision_dim: Channels of a vision latent token.
+        tactile_tokens: Tactile latent tokens per frame, all sensors together (St); 0 with ``use_tactile`` off.
+        tactile_dim: Channels of a tactile latent token.
+        action_dim: Size of one action (8: wrist delta position, quaternion, hand).
+        action_chunk: Actions per 6 Hz step (A; 5 at 30 Hz).
+        width: Model width (W).
+        depth: Number of blocks.
+        heads: Attention heads.
+        mlp_ratio: Hidden size of the MLPs relative to ``width``.
+        context: Longest context in frames (9 frames = 1.5 s at 6 Hz).
+        use_tactile: False gives the vision-only baseline (no tactile inputs or heads).
+        dropout: Dropout probability in attention and MLPs.
+    """
+
+    vision_tokens: int = 16
+    vision_dim: int = 16
+    tactile_tokens: int = 16
+    tactile_dim: int = 16
+    action_dim: int = 8
+    action_chunk: int = 5
+    width: int = 64
+    depth: int = 2
+    heads: int = 4
+    mlp_ratio: float = 4.0
+    context: int = 9
+    use_tactile: bool = True
+    dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("vision_tokens", "vision_dim", "action_dim", "action_chunk", "width", "depth", "heads", "context"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.use_tactile and (self.tactile_tokens < 1 or self.tactile_dim < 1):
+            raise ConfigError("with use_tactile, tactile_tokens and tactile_dim must be >= 1")
+        if self.width % self.heads or (self.width // self.heads) % 2:
+            raise ConfigError(f"width ({self.width}) must split into heads ({self.heads}) of even size (for RoPE)")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"dropout must be in [0, 1), got {self.dropout}")
+
+    @property
+    def state_tokens(self) -> int:
+        """Tokens per timestep in the vision-touch stream."""
+        return self.vision_tokens + (self.tactile_tokens if self.use_tactile else 0)
+
+
+PRESETS: dict[str, dict[str, object]] = {
+    # trains in minutes on 2 CPU cores
+    "tiny": {"width": 32, "depth": 2, "heads": 2},
+    # sized like the paper's predictor (12 layers, about 95M trained parameters); its vision and
+    # tactile latents come from Cosmos CI16x16 (16 channels, 16x16 tokens at 256 px) and Sparsh
+    "paper": {
+        "vision_tokens": 256,
+        "vision_dim": 16,
+        "tactile_tokens": 4 * 49,
+        "tactile_dim": 768,
+        "width": 464,
+        "depth": 12,
+        "heads": 8,
+    },
+}
+
+
+def preset(name: str, **overrides: object) -> WMConfig:
+    """A named preset, with fields overridden; unknown names raise with the list of presets."""
+    if name not in PRESETS:
+        raise ConfigError(f"Unknown preset {name!r}. Available presets: {', '.join(sorted(PRESETS))}")
+    values = {**PRESETS[name], **overrides}
+    unknown = sorted(set(values) - set(asdict(WMConfig())))
+    if unknown:
+        raise ConfigError(f"Unknown WMConfig key(s) {unknown}. Valid keys: {', '.join(sorted(asdict(WMConfig())))}")
+    return WMConfig(**values)  # type: ignore[arg-type]
+
+
+def sinusoidal(n: int, dim: int) -> torch.Tensor:
+    """Fixed sinusoidal embeddings ``(n, dim)`` of positions 0..n-1."""
+    pos = torch.arange(n, dtype=torch.float32)[:, None]
+    freq = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))
+    emb = torch.zeros(n, dim)
+    emb[:, 0::2] = torch.sin(pos * freq)
+    emb[:, 1::2] = torch.cos(pos * freq[: dim // 2])
+    return emb
+
+
+@functools.lru_cache(maxsize=64)
+def _rope_table(length: int, dim: int, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    half = dim // 2
+    freq = 1.0 / (10000.0 ** (torch.arange(half, dtype=torch.float32) / half))
+    angle = torch.arange(length, dtype=torch.float32)[:, None] * freq[None]  # (L, Dh/2)
+    return angle.cos().to(device, dtype), angle.sin().to(device, dtype)
+
+
+def rope(x: torch.Tensor) -> torch.Tensor:
+    """Rotary position embedding of ``x`` (..., L, Dh) at positions 0..L-1."""
+    cos, sin = _rope_table(x.shape[-2], x.shape[-1], x.device, x.dtype)
+    half = x.shape[-1] // 2
+    x1, x2 = x[..., :half], x[..., half:]
+    return torch.cat([x1 * cos - x2 * sin, x1 * sin + x2 * cos], dim=-1)
+
+
+class Attention(nn.Module):
+    """Multi-head attention with RoPE on queries and keys (self- or cross-attention)."""
+
+    def __init__(self, width: int, heads: int, dropout: float) -> None:
+        super().__init__()
+        self.heads = heads
+        self.q = nn.Linear(width, width)
+        self.kv = nn.Linear(width, 2 * width)
+        self.out = nn.Linear(width, width)
+        self.dropout = dropout
+
+    def forward(self, x: torch.Tensor, context: torch.Tensor | None = None, causal: bool = False) -> torch.Tensor:
+        # x: (N, L, W); context: (N, M, W) (itself when None)
+        ctx = x if context is None else context
+        n, length, width = x.shape
+        q = self.q(x).view(n, length, self.heads, -1).transpose(1, 2)  # (N, H, L, Dh)
+        k, v = self.kv(ctx).view(n, ctx.shape[1], 2, self.heads, -1).permute(2, 0, 3, 1, 4)  # (N, H, M, Dh) each
+        q, k = rope(q), rope(k)
+        drop = self.dropout if self.training else 0.0
+        y = F.scaled_dot_product_attention(q, k, v, dropout_p=drop, is_causal=causal)
+        return self.out(y.transpose(1, 2).reshape(n, length, width))
+
+
+class MLP(nn.Module):
+    def __init__(self, width: int, ratio: float, dropout: float) -> None:
+        super().__init__()
+        hidden = int(width * ratio)
+        self.net = nn.Sequential(nn.Linear(width, hidden), nn.GELU(), nn.Linear(hidden, width), nn.Dropout(dropout))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class SpaceTime(nn.Module):
+    """Factorized self-attention: over the tokens of one timestep, then (causally) over time per token."""
+
+    def __init__(self, cfg: WMConfig) -> None:
+        super().__init__()
+        self.norm_s, self.norm_t = nn.LayerNorm(cfg.width), nn.LayerNorm(cfg.width)
+        self.spatial = Attention(cfg.width, cfg.heads, cfg.dropout)
+        self.temporal = Attention(cfg.width, cfg.heads, cfg.dropout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, t, s, w = x.shape  # (B, T, S, W)
+        x = x + self.spatial(self.norm_s(x).reshape(b * t, s, w)).view(b, t, s, w)
+        xt = self.norm_t(x).transpose(1, 2).reshape(b * s, t, w)  # (B*S, T, W)
+        return x + self.temporal(xt, causal=True).view(b, s, t, w).transpose(1, 2)
+
+
+class Block(nn.Module):
+    """One layer: space-time attention in both streams, state tokens cross-attend to the step's actions, MLPs."""
+
+    def __init__(self, cfg: WMConfig) -> None:
+        super().__init__()
+        self.state_st, self.action_st = SpaceTime(cfg), SpaceTime(cfg)
+        self.norm_x, self.norm_a = nn.LayerNorm(cfg.width), nn.LayerNorm(cfg.width)
+        self.cross = Attention(cfg.width, cfg.heads, cfg.dropout)
+        self.norm_m, self.norm_ma = nn.LayerNorm(cfg.width), nn.LayerNorm(cfg.width)
+        self.mlp, self.mlp_a = MLP(cfg.width, cfg.mlp_ratio, cfg.dropout), MLP(cfg.width, cfg.mlp_ratio, cfg.dropout)
+
+    def forward(self, x: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        # x: (B, T, S, W) vision-touch tokens; a: (B, T, A, W) action tokens
+        a = self.action_st(a)
+        a = a + self.mlp_a(self.norm_ma(a))
+        x = self.state_st(x)
+        b, t, s, w = x.shape
+        q = self.norm_x(x).reshape(b * t, s, w)
+        kv = self.norm_a(a).reshape(b * t, a.shape[2], w)  # each step sees its own actions only
+        x = x + self.cross(q, kv).view(b, t, s, w)
+        return x + self.mlp(self.norm_m(x)), a
+
+
+class WorldModel(nn.Module):
+    """Predicts the next vision and touch latents from the past ones and the actions taken.
+
+    ``forward`` output at step k is the prediction for step k+1, having seen steps <= k only.
+    """
+
+    def __init__(self, cfg: WMConfig) -> None:
+        super().__init__()
+        self.config = cfg
+        w = cfg.width
+        self.vision_in = nn.Linear(cfg.vision_dim, w)
+        self.register_buffer("vision_pos", sinusoidal(cfg.vision_tokens, w), persistent=False)
+        self.action_in = nn.Linear(cfg.action_dim, w)
+        self.register_buffer("action_pos", sinusoidal(cfg.action_chunk, w), persistent=False)
+        self.modality = nn.Parameter(torch.zeros(3, w))  # vision, touch, action
+        if cfg.use_tactile:
+            self.tactile_in = nn.Linear(cfg.tactile_dim, w)
+            self.register_buffer("tactile_pos", sinusoidal(cfg.tactile_tokens, w), persistent=False)
+            self.tactile_out = nn.Linear(w, cfg.tactile_dim)
+        self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.depth))
+        self.norm = nn.LayerNorm(w)
+        self.vision_out = nn.Linear(w, cfg.vision_dim)
+        self.apply(self._init)
+
+    @staticmethod
+    def _init(module: nn.Module) -> None:
+        if isinstance(module, nn.Linear):
+            nn.init.normal_(module.weight, std=0.02)
+            nn.init.zeros_(module.bias)
+
+    def num_params(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def forward(
+        self, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Next-step predictions.
+
+        Args:
+            vision: ``(B, T, Sv, Dv)`` vision latents.
+            actions: ``(B, T, A, action_dim)`` the actions taken after each step.
+            tactile: ``(B, T, St, Dt)`` tactile latents (None for the vision-only model).
+
+        Returns:
+            Predicted vision ``(B, T, Sv, Dv)`` and tactile ``(B, T, St, Dt)`` (or None) latents of steps 1..T.
+        """
+        cfg = self.config
+        t = vision.shape[1]
+        if t > cfg.context:
+            raise ConfigError(f"context of {t} frames exceeds the model's {cfg.context}")
+        if cfg.use_tactile != (tactile is not None):
+            need = "tactile latents" if cfg.use_tactile else "no tactile latents (vision-only model)"
+            raise ConfigError(f"this model takes {need}")
+        parts = [self.vision_in(vision) + self.vision_pos + self.modality[0]]  # (B, T, Sv, W)
+        if tactile is not None:
+            parts.append(self.tactile_in(tactile) + self.tactile_pos + self.modality[1])  # (B, T, St, W)
+        x = torch.cat(parts, dim=2)  # (B, T, S, W)
+        a = self.action_in(actions) + self.action_pos + self.modality[2]  # (B, T, A, W)
+        for block in self.blocks:
+            x, a = block(x, a)
+        x = self.norm(x)
+        sv = cfg.vision_tokens
+        vision_next = self.vision_out(x[:, :, :sv])
+        tactile_next = self.tactile_out(x[:, :, sv:]) if cfg.use_tactile else None
+        return vision_next, tactile_next
+
+    @torch.no_grad()
+    def rollout(
+        self, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Imagine ``H`` steps ahead for ``K`` candidate action sequences at once.
+
+        Args:
+            vision: ``(C, Sv, Dv)`` context latents (C >= 1 frames, shared by all candidates).
+            actions: ``(K, C - 1 + H, A, action_dim)``: the actions between the context frames, then the
+                H candidate actions.
+            tactile: ``(C, St, Dt)`` context tactile latents (None for the vision-only model).
+
+        Returns:
+            Imagined vision ``(K, H, Sv, Dv)`` and tactile ``(K, H, St, Dt)`` (or None) latents.
+        """
+        c = vision.shape[0]
+        k, total = actions.shape[:2]
+        horizon = total - (c - 1)
+        if horizon < 1:
+            raise ConfigError(f"actions must cover the {c - 1} context transitions and >= 1 step, got {total}")
+        vis = vision[None].expand(k, -1, -1, -1)  # (K, C, Sv, Dv)
+        tac = tactile[None].expand(k, -1, -1, -1) if tactile is not None else None
+        out_v, out_t = [], []
+        window = self.config.context
+        for _ in range(horizon):
+            n = vis.shape[1]
+            lo = max(0, n - window)
+            pv, pt = self(vis[:, lo:], actions[:, lo:n], tac[:, lo:] if tac is not None else None)
+            nv = pv[:, -1:]  # (K, 1, Sv, Dv)
+            vis = torch.cat([vis, nv], dim=1)
+            out_v.append(nv)
+            if tac is not None and pt is not None:
+                nt = pt[:, -1:]
+                tac = torch.cat([tac, nt], dim=1)
+                out_t.append(nt)
+        return torch.cat(out_v, dim=1), (torch.cat(out_t, dim=1) if out_t else None)

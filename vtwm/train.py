@@ -1,0 +1,293 @@
+"""Training the world model: teacher forcing plus sampling loss, warmup + cosine schedule, exact resume.
+
+Data are latent episodes at 6 Hz (see :class:`LatentEpisodes`); batches are windows of ``context``
+frames, used whole for teacher forcing and, from their first ``context - horizon`` frames, for the
+sampling loss.
+Multi-GPU: ``torchrun --nproc_per_node N -m vtwm.train ...`` runs the same loop under
+DistributedDataParallel (one process per GPU; the batch size is per process).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F  # noqa: N812
+from tqdm import tqdm
+
+from vtwm.model import ConfigError, WMConfig, WorldModel
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainConfig:
+    """Training settings.
+
+    Attributes:
+        steps: Optimizer steps in all.
+        batch_size: Windows per step (per process under DDP).
+        lr: Peak learning rate.
+        min_lr: Learning rate at the end of the cosine decay.
+        warmup: Linear warmup steps.
+        weight_decay: AdamW weight decay.
+        betas: AdamW betas.
+        horizon: Steps rolled out on the model's own predictions for the sampling loss (paper: 3..5).
+        sampling_weight: Weight of the sampling loss relative to teacher forcing (paper: equal).
+        val_fraction: Share of episodes held out for validation (split by episode).
+        eval_every: Steps between validation passes.
+        ckpt_every: Steps between checkpoints.
+        seed: Seed of initialization, split and batch sampling.
+        grad_clip: Gradient norm clip (0: off).
+    """
+
+    steps: int = 2000
+    batch_size: int = 16
+    lr: float = 1e-3
+    min_lr: float = 1e-5
+    warmup: int = 100
+    weight_decay: float = 0.01
+    betas: tuple[float, float] = (0.9, 0.95)
+    horizon: int = 3
+    sampling_weight: float = 1.0
+    val_fraction: float = 0.1
+    eval_every: int = 200
+    ckpt_every: int = 500
+    seed: int = 0
+    grad_clip: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1:
+            raise ConfigError("steps and batch_size must be >= 1")
+        if not 0 <= self.min_lr <= self.lr:
+            raise ConfigError(f"need 0 <= min_lr <= lr, got min_lr={self.min_lr}, lr={self.lr}")
+        if not 0 <= self.warmup < self.steps:
+            raise ConfigError(f"warmup must be in [0, steps), got {self.warmup}")
+        if self.horizon < 0:
+            raise ConfigError("horizon must be >= 0 (0 turns the sampling loss off)")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+
+
+def get_lr(step: int, cfg: TrainConfig) -> float:
+    """Learning rate at ``step``: linear warmup to ``lr``, then cosine decay to ``min_lr`` at ``steps``."""
+    if step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    progress = min(1.0, (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    return cfg.min_lr + 0.5 * (1.0 + math.cos(math.pi * progress)) * (cfg.lr - cfg.min_lr)
+
+
+@dataclass
+class LatentEpisodes:
+    """Latent sequences at 6 Hz, one entry per episode.
+
+    Attributes:
+        vision: Per episode ``(T, Sv, Dv)`` float32.
+        actions: Per episode ``(T, A, action_dim)``: the actions taken after each step.
+        tactile: Per episode ``(T, St, Dt)`` float32 (empty for a vision-only dataset).
+        identity: The encoders' identity (kept in checkpoints).
+    """
+
+    vision: list[np.ndarray]
+    actions: list[np.ndarray]
+    tactile: list[np.ndarray] = field(default_factory=list)
+    identity: str = "unknown"
+
+    def __len__(self) -> int:
+        return len(self.vision)
+
+    def split(self, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
+        """Train and validation episode indices (validation gets at least one episode when asked for)."""
+        order = np.random.default_rng(seed).permutation(len(self))
+        n_val = round(val_fraction * len(self))
+        if val_fraction > 0 and len(self) > 1:
+            n_val = max(1, n_val)
+        return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
+
+    def windows(
+        self, episodes: list[int], length: int, count: int, generator: torch.Generator
+    ) -> dict[str, torch.Tensor]:
+        """``count`` random windows of ``length`` frames from ``episodes`` (each long enough)."""
+        usable = [e for e in episodes if self.vision[e].shape[0] >= length]
+        if not usable:
+            raise ConfigError(f"no episode has {length} frames at 6 Hz; record longer episodes or shorten the context")
+        pick = torch.randint(len(usable), (count,), generator=generator).tolist()
+        out: dict[str, list[np.ndarray]] = {"vision": [], "actions": [], "tactile": []}
+        for i in pick:
+            e = usable[i]
+            start = int(torch.randint(self.vision[e].shape[0] - length + 1, (1,), generator=generator))
+            out["vision"].append(self.vision[e][start : start + length])
+            out["actions"].append(self.actions[e][start : start + length])
+            if self.tactile:
+                out["tactile"].append(self.tactile[e][start : start + length])
+        return {k: torch.from_numpy(np.stack(v)).float() for k, v in out.items() if v}
+
+
+def losses(model: WorldModel, batch: dict[str, torch.Tensor], context: int, horizon: int) -> dict[str, torch.Tensor]:
+    """L1 teacher-forcing loss over all next-step predictions and L1 sampling loss, per modality.
+
+    ``batch`` windows hold ``context`` frames: teacher forcing predicts frames 1.. from all of them; the
+    sampling loss starts from the first ``context - horizon`` true frames and rolls ``horizon`` steps on.
+    """
+    vision, actions, tactile = batch["vision"], batch["actions"], batch.get("tactile")
+    out: dict[str, torch.Tensor] = {}
+    pv, pt = model(vision[:, :context], actions[:, :context], tactile[:, :context] if tactile is not None else None)
+    out["tf_vision"] = F.l1_loss(pv[:, :-1], vision[:, 1:context])  # (B, context-1, Sv, Dv)
+    if tactile is not None and pt is not None:
+        out["tf_tactile"] = F.l1_loss(pt[:, :-1], tactile[:, 1:context])
+    if horizon > 0:
+        # roll out from a context of `context - horizon` true frames on the model's own (detached) predictions
+        start = context - horizon
+        vis, tac = vision[:, :start], tactile[:, :start] if tactile is not None else None
+        sv, st = [], []
+        for _ in range(horizon):
+            n = vis.shape[1]
+            qv, qt = model(vis, actions[:, :n], tac)
+            sv.append(qv[:, -1])
+            vis = torch.cat([vis, qv[:, -1:].detach()], dim=1)
+            if tac is not None and qt is not None:
+                st.append(qt[:, -1])
+                tac = torch.cat([tac, qt[:, -1:].detach()], dim=1)
+        out["sample_vision"] = F.l1_loss(torch.stack(sv, 1), vision[:, start : start + horizon])
+        if st:
+            out["sample_tactile"] = F.l1_loss(torch.stack(st, 1), tactile[:, start : start + horizon])
+    return out
+
+
+def total_loss(parts: dict[str, torch.Tensor], sampling_weight: float) -> torch.Tensor:
+    tf = sum(v for k, v in parts.items() if k.startswith("tf_"))
+    sample = sum(v for k, v in parts.items() if k.startswith("sample_"))
+    return tf + sampling_weight * sample  # type: ignore[return-value]
+
+
+class Trainer:
+    """Owns model, optimizer, data split and step counter; checkpoints resume exactly.
+
+    Args:
+        data: The latent episodes.
+        model_config: Predictor settings (its ``use_tactile`` must match the data).
+        config: Training settings.
+        out: Run folder (checkpoint ``ckpt.pt``, ``log.jsonl``, ``config.json``).
+    """
+
+    def __init__(self, data: LatentEpisodes, model_config: WMConfig, config: TrainConfig, out: Path) -> None:
+        if model_config.use_tactile and not data.tactile:
+            raise ConfigError("the dataset has no tactile latents; train with use_tactile off (--no-tactile)")
+        self.data, self.mcfg, self.cfg, self.out = data, model_config, config, Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(config.seed)
+        self.model = WorldModel(model_config)
+        decay = [p for n, p in self.model.named_parameters() if p.dim() >= 2]
+        rest = [p for n, p in self.model.named_parameters() if p.dim() < 2]
+        self.opt = torch.optim.AdamW(
+            [{"params": decay, "weight_decay": config.weight_decay}, {"params": rest, "weight_decay": 0.0}],
+            lr=config.lr,
+            betas=config.betas,
+        )
+        self.train_eps, self.val_eps = data.split(config.val_fraction, config.seed)
+        self.step = 0
+        self.window = model_config.context
+        if config.horizon >= self.window:
+            raise ConfigError(f"horizon ({config.horizon}) must be shorter than the context ({self.window})")
+
+    def _batch(self, episodes: list[int], step: int, salt: int) -> dict[str, torch.Tensor]:
+        g = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step * 7 + salt)  # a pure function of the step
+        batch = self.data.windows(episodes, self.window, self.cfg.batch_size, g)
+        if not self.mcfg.use_tactile:
+            batch.pop("tactile", None)
+        return batch
+
+    def train_step(self) -> dict[str, float]:
+        """One optimizer step; returns the losses (before the step) by name."""
+        self.model.train()
+        lr = get_lr(self.step, self.cfg)
+        for group in self.opt.param_groups:
+            group["lr"] = lr
+        parts = losses(self.model, self._batch(self.train_eps, self.step, 0), self.window, self.cfg.horizon)
+        loss = total_loss(parts, self.cfg.sampling_weight)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
+        self.opt.step()
+        self.step += 1
+        return {
+            "step": self.step,
+            "lr": lr,
+            "loss": float(loss.detach()),
+            **{k: float(v.detach()) for k, v in parts.items()},
+        }
+
+    @torch.no_grad()
+    def validate(self, batches: int = 4) -> dict[str, float]:
+        """Mean validation losses per modality over a fixed set of windows."""
+        if not self.val_eps:
+            return {}
+        self.model.eval()
+        sums: dict[str, float] = {}
+        for i in range(batches):
+            parts = losses(self.model, self._batch(self.val_eps, i, 1), self.window, self.cfg.horizon)
+            for k, v in parts.items():
+                sums[f"val_{k}"] = sums.get(f"val_{k}", 0.0) + float(v) / batches
+        return sums
+
+    def save(self) -> Path:
+        path = self.out / "ckpt.pt"
+        tmp = path.with_suffix(".tmp")
+        torch.save(
+            {
+                "model": self.model.state_dict(),
+                "optimizer": self.opt.state_dict(),
+                "step": self.step,
+                "model_config": asdict(self.mcfg),
+                "train_config": asdict(self.cfg),
+                "encoder_identity": self.data.identity,
+            },
+            tmp,
+        )
+        os.replace(tmp, path)  # a crash mid-save leaves the previous checkpoint
+        return path
+
+    def load(self, path: Path) -> None:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        if ckpt["model_config"] != asdict(self.mcfg):
+            raise ConfigError(f"checkpoint {path} was trained with another model config: {ckpt['model_config']}")
+        if ckpt["encoder_identity"] != self.data.identity:
+            raise ConfigError(
+                f"checkpoint {path} was trained on latents of {ckpt['encoder_identity']!r}, "
+                f"the dataset has {self.data.identity!r}"
+            )
+        self.model.load_state_dict(ckpt["model"])
+        self.opt.load_state_dict(ckpt["optimizer"])
+        self.step = int(ckpt["step"])
+
+    def fit(self, progress: bool = True, stop_at: int | None = None) -> list[dict[str, float]]:
+        """Train up to ``config.steps`` (or pause at ``stop_at``, checkpointed), logging to ``log.jsonl``.
+
+        Returns the log rows of this call.
+        """
+        end = self.cfg.steps if stop_at is None else min(stop_at, self.cfg.steps)
+        (self.out / "config.json").write_text(
+            json.dumps({"model": asdict(self.mcfg), "train": asdict(self.cfg), "encoder": self.data.identity}, indent=2)
+        )
+        rows = []
+        bar = tqdm(total=self.cfg.steps, initial=self.step, desc="train-wm", disable=not progress)
+        with open(self.out / "log.jsonl", "a") as log:
+            while self.step < end:
+                row = self.train_step()
+                if self.step % self.cfg.eval_every == 0 or self.step == self.cfg.steps:
+                    row.update(self.validate())
+                rows.append(row)
+                log.write(json.dumps(row) + "\n")
+                bar.update(1)
+                bar.set_postfix(loss=f"{row['loss']:.4f}")
+                if self.step % self.cfg.ckpt_every == 0 or self.step == end:
+                    self.save()
+        bar.close()
+        return rows
