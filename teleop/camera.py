@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
+
+Decorator = Callable[[mujoco.MjvScene, mujoco.MjData], None]
 
 
 def apply_fast_render_settings(model: mujoco.MjModel) -> None:
@@ -31,9 +35,16 @@ class SceneCamera:
         scene_flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         scene_flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
 
-    def render(self, data: mujoco.MjData) -> np.ndarray:
-        """Return an ``(H, W, 3)`` ``uint8`` image of the current state."""
+    def render(self, data: mujoco.MjData, decorate: Decorator | None = None) -> np.ndarray:
+        """Return an ``(H, W, 3)`` ``uint8`` image of the current state.
+
+        Args:
+            data: The state to show.
+            decorate: Adds visual-only geoms to the scene after it is built (a task's marks, e.g. ink).
+        """
         self.renderer.update_scene(data, camera=self.camera_id, scene_option=self.option)
+        if decorate is not None:
+            decorate(self.renderer.scene, data)
         return self.renderer.render().copy()
 
     def close(self) -> None:

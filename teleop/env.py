@@ -238,7 +238,7 @@ class SimEnv:
     def _observe(self, samples: list[TactileSample]) -> Frame:
         m, d = self.model, self.data
         t0 = time.perf_counter()
-        scene = self.camera.render(d) if self.camera is not None else None
+        scene = self.camera.render(d, self.task.decorate_scene) if self.camera is not None else None
         self.timings["render"] += time.perf_counter() - t0
         latest = samples[-1]
         quat = np.zeros(4)

@@ -82,14 +82,13 @@ def test_scribbled_ink_is_seen_by_the_scene_camera():
     result = run_episode(env, demos.load("scribble_marker", "success", env.config.ctrl_dt, seed=0), 0, 900, None)
     task = env.task
     assert result.success and task.trace_length >= 0.1
-    inked = task._ink[: task._used]
-    with_ink = env.camera.render(env.data).astype(np.int16)
-    env.model.geom_rgba[inked, 3] = 0.0  # hide the ink, render the same state again
-    without = env.camera.render(env.data).astype(np.int16)
+    assert np.sum(np.linalg.norm(task.ink[:, 1] - task.ink[:, 0], axis=1)) == pytest.approx(task.trace_length)
+    with_ink = env.camera.render(env.data, task.decorate_scene).astype(np.int16)
+    without = env.camera.render(env.data).astype(np.int16)  # the same state, no ink drawn
     changed = np.abs(with_ink - without).sum(axis=2) > 60
     assert changed.sum() >= 25, changed.sum()  # the trace covers a visible patch of pixels
     env.reset(1)
-    assert task.trace_length == 0.0 and np.all(env.model.geom_rgba[task._ink, 3] == 0.0)  # reset wipes the paper
+    assert task.trace_length == 0.0 and len(task.ink) == 0  # reset wipes the paper
     env.close()
 
 

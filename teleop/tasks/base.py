@@ -78,6 +78,10 @@ class Task(abc.ABC):
         """Called after every control step's physics (tasks with state beyond the bodies update it here)."""
         return None
 
+    def decorate_scene(self, scene: mujoco.MjvScene, data: mujoco.MjData) -> None:
+        """Add visual-only geoms to a rendered scene (marks a task leaves, like ink); none by default."""
+        return None
+
     def environment_state(self, data: mujoco.MjData) -> np.ndarray:
         """World position (3) and wxyz quaternion (4) of every object body, concatenated."""
         if not self._body_ids:

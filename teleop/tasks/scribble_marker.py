@@ -1,4 +1,8 @@
-"""Scribble: take a marker from its cup and draw on a sheet of paper; the ink stays on the sheet."""
+"""Scribble: take a marker from its cup and draw on a sheet of paper; the ink stays on the sheet.
+
+Ink is not physics: the task keeps the segments in the paper's frame and draws them into the rendered
+scene (``decorate_scene``), so it costs neither collision checks nor tactile rays.
+"""
 
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ class ScribbleMarkerConfig(TaskConfig):
         ink_width: Width of the ink line [m].
         ink_spacing: Ink is laid down each time the nib has moved this far on the paper [m].
         ink_gap: The nib marks the paper when it is at most this far from it [m].
-        max_ink: Number of ink segments available in one episode.
+        max_ink: Most ink segments in one episode.
         x_range: Range of the objects' distance in front of the base [m].
         y_range: Lateral range [m].
         min_separation: Smallest initial distance between the cup and the paper's centre [m].
@@ -45,7 +49,7 @@ class ScribbleMarkerConfig(TaskConfig):
     ink_width: float = 0.006
     ink_spacing: float = 0.003
     ink_gap: float = 0.0015
-    max_ink: int = 160
+    max_ink: int = 2000
     x_range: tuple[float, float] = (0.48, 0.60)
     y_range: tuple[float, float] = (-0.15, 0.15)
     min_separation: float = 0.2
@@ -119,18 +123,6 @@ class ScribbleMarkerTask(Task):
             # paper, while the table's friction holds the paper in place
             friction=[0.15, 0.005, 0.0001],
         )
-        for k in range(cfg.max_ink):  # ink segments, invisible until drawn (visual group 2)
-            paper.add_geom(
-                name=f"ink{k}",
-                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                size=[cfg.ink_width / 2, 0.0001, 0],
-                pos=[0, 0, 0.0006],
-                contype=0,
-                conaffinity=0,
-                group=2,
-                mass=0,
-                rgba=[0.05, 0.1, 0.55, 0],
-            )
         cup = spec.worldbody.add_body(name="cup", pos=[0.5, -0.1, 0.0])
         cup.add_freejoint(name="cup_free")
         n, r, h = 12, cfg.cup_radius, cfg.cup_height
@@ -152,14 +144,10 @@ class ScribbleMarkerTask(Task):
         self._marker, self._paper, self._cup = self._body_ids
         self._nib = model.geom("nib").id
         self._sheet = model.geom("paper_sheet").id
-        self._ink = np.array([model.geom(f"ink{k}").id for k in range(self.config.max_ink)])
-        self._ink_home = model.geom_pos[self._ink].copy()
-        self._reset_ink(model)
+        self._reset_ink()
 
-    def _reset_ink(self, model: mujoco.MjModel) -> None:
-        model.geom_rgba[self._ink, 3] = 0.0
-        model.geom_pos[self._ink] = self._ink_home
-        self._used = 0
+    def _reset_ink(self) -> None:
+        self.ink = np.zeros((0, 2, 3))  # segments (start, end) in the paper's frame [m]
         self._last: np.ndarray | None = None  # last inked point, paper frame; None between strokes
         self.trace_length = 0.0
 
@@ -174,7 +162,7 @@ class ScribbleMarkerTask(Task):
         floor = 0.006 + cfg.nib_length + cfg.marker_half_length
         self.set_object_pose(data, 0, np.array([*cup, floor]), yaw_quat(rng.uniform(-np.pi, np.pi)))
         self.set_object_pose(data, 1, np.array([*paper, 0.0005]), yaw_quat(rng.uniform(-0.4, 0.4)))
-        self._reset_ink(model)
+        self._reset_ink()
 
     def _nib_on_paper(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray | None:
         """Where the nib marks the sheet (world frame) [m], or None: the felt wets the paper when it
@@ -184,7 +172,7 @@ class ScribbleMarkerTask(Task):
         return fromto[3:].copy() if dist <= self.config.ink_gap else None
 
     def after_step(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        """Lay ink where the nib touches the paper: a capsule from the last inked point to this one."""
+        """Lay ink where the nib marks the paper: a segment from the last inked point to this one."""
         touch = self._nib_on_paper(model, data)
         if touch is None:
             self._last = None
@@ -192,24 +180,30 @@ class ScribbleMarkerTask(Task):
         rot = data.xmat[self._paper].reshape(3, 3)
         local = rot.T @ (touch - data.xpos[self._paper])
         local[2] = 0.0006  # on the sheet's surface
-        if self._last is not None and np.linalg.norm(local - self._last) < self.config.ink_spacing:
+        if self._last is None:
+            self._last = local
             return
-        if self._used >= self.config.max_ink:
+        length = float(np.linalg.norm(local - self._last))
+        if length < self.config.ink_spacing or len(self.ink) >= self.config.max_ink:
             return
-        start = self._last if self._last is not None else local
-        seg = local - start
-        length = float(np.linalg.norm(seg))
-        g = self._ink[self._used]
-        model.geom_pos[g] = 0.5 * (start + local)
-        quat = np.array([1.0, 0.0, 0.0, 0.0])
-        if length > 1e-9:
-            mujoco.mju_quatZ2Vec(quat, seg / length)
-        model.geom_quat[g] = quat
-        model.geom_size[g, 1] = max(0.5 * length, 0.0001)
-        model.geom_rgba[g, 3] = 1.0
-        self._used += 1
+        self.ink = np.concatenate([self.ink, np.stack([self._last, local])[None]])
         self.trace_length += length
         self._last = local
+
+    def decorate_scene(self, scene: mujoco.MjvScene, data: mujoco.MjData) -> None:
+        """Draw the ink on the paper, where the paper is now: one capsule per segment (visual only)."""
+        rot = data.xmat[self._paper].reshape(3, 3)
+        pos = data.xpos[self._paper]
+        rgba = np.array([0.05, 0.1, 0.55, 1.0], dtype=np.float32)
+        for a, b in self.ink:
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.zeros(9), rgba)
+            mujoco.mjv_connector(
+                geom, mujoco.mjtGeom.mjGEOM_CAPSULE, self.config.ink_width / 2, pos + rot @ a, pos + rot @ b
+            )
+            scene.ngeom += 1
 
     def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
         return self.trace_length >= self.config.success_length
