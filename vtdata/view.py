@@ -24,12 +24,10 @@ def _decode(path: Path, start: float, end: float) -> list[np.ndarray]:
     return frames
 
 
-def read_episode(root: Path, episode: int) -> tuple[dict, list]:
-    """Metadata and per-frame :class:`viz.episode.StepData` (without fingertip frames) of one episode."""
+def load_episode(root: Path, episode: int) -> tuple[object, dict, dict[str, list[np.ndarray]]]:
+    """One episode's LeRobot metadata, its parquet columns, and its decoded RGB frames per video key."""
     import pyarrow.parquet as pq
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-    from viz.episode import StepData
 
     root = Path(root)
     if not (root / "meta" / "info.json").is_file():
@@ -48,6 +46,14 @@ def read_episode(root: Path, episode: int) -> tuple[dict, list]:
             video_key=key, chunk_index=ep[f"videos/{key}/chunk_index"], file_index=ep[f"videos/{key}/file_index"]
         )
         videos[key] = _decode(path, ep[f"videos/{key}/from_timestamp"], ep[f"videos/{key}/to_timestamp"])
+    return meta, table, videos
+
+
+def read_episode(root: Path, episode: int) -> tuple[dict, list]:
+    """Metadata and per-frame :class:`viz.episode.StepData` (without fingertip frames) of one episode."""
+    from viz.episode import StepData
+
+    meta, table, videos = load_episode(root, episode)
     fingers = [k.removeprefix("observation.images.tactile_") for k in meta.video_keys if "tactile_" in k]
     n = len(table["frame_index"])
     steps = []

@@ -15,8 +15,10 @@ import torch
 from torch import nn
 from torch.nn import functional as F  # noqa: N812
 
+from vtwm.errors import VtwmError
 
-class ConfigError(ValueError):
+
+class ConfigError(VtwmError, ValueError):
     """An invalid world-model setting; the message names the setting and what would be valid."""
 
 

@@ -92,23 +92,30 @@ class LatentEpisodes:
         actions: Per episode ``(T, A, action_dim)``: the actions taken after each step.
         tactile: Per episode ``(T, St, Dt)`` float32 (empty for a vision-only dataset).
         identity: The encoders' identity (kept in checkpoints).
+        groups: Per entry, the recorded episode it comes from (several 6 Hz phases of one recording
+            share it); the train/validation split keeps a group together. Empty: one group each.
     """
 
     vision: list[np.ndarray]
     actions: list[np.ndarray]
     tactile: list[np.ndarray] = field(default_factory=list)
     identity: str = "unknown"
+    groups: list[int] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.vision)
 
     def split(self, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
-        """Train and validation episode indices (validation gets at least one episode when asked for)."""
-        order = np.random.default_rng(seed).permutation(len(self))
-        n_val = round(val_fraction * len(self))
-        if val_fraction > 0 and len(self) > 1:
+        """Train and validation entry indices, split by recorded episode (validation gets at least one
+        episode when asked for and there are two or more)."""
+        groups = np.asarray(self.groups if self.groups else range(len(self)))
+        unique = np.unique(groups)
+        order = np.random.default_rng(seed).permutation(unique)
+        n_val = round(val_fraction * len(unique))
+        if val_fraction > 0 and len(unique) > 1:
             n_val = max(1, n_val)
-        return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
+        val = np.isin(groups, order[:n_val])
+        return np.flatnonzero(~val).tolist(), np.flatnonzero(val).tolist()
 
     def windows(
         self, episodes: list[int], length: int, count: int, generator: torch.Generator

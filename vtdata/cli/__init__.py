@@ -8,9 +8,18 @@ import os
 import sys
 from collections.abc import Sequence
 
-from vtdata.cli import info, record, tactile_sheet, tasks, view
+from vtdata.cli import encode, info, record, tactile_sheet, tasks, train_encoder, train_wm, view
 
-COMMANDS = {"record": record, "info": info, "tasks": tasks, "tactile-sheet": tactile_sheet, "view": view}
+COMMANDS = {
+    "record": record,
+    "info": info,
+    "tasks": tasks,
+    "tactile-sheet": tactile_sheet,
+    "view": view,
+    "train-encoder": train_encoder,
+    "encode": encode,
+    "train-wm": train_wm,
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,10 +41,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     from teleop.errors import TeleopError
     from vtdata.errors import VtdataError
+    from vtwm.errors import VtwmError
 
     try:
         return int(args.run(args) or 0)
-    except (VtdataError, TeleopError) as exc:
+    except (VtdataError, TeleopError, VtwmError) as exc:
         print(f"vtdata {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

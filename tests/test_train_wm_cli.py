@@ -1,0 +1,50 @@
+"""From a recorded dataset to a trained world model through the CLI: train-encoder, encode, train-wm."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vtdata.cli import main as cli_main
+from vtdata.collect import RecordConfig, record
+from vtwm.latents import load_cache
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("wm") / "push"
+    record(RecordConfig(task="push", episodes=2, out=out, seed=5, failure_rate=0.0, max_seconds=2.0), progress=False)
+    return out
+
+
+def test_encode_then_train_and_resume(dataset, tmp_path, capsys):
+    assert cli_main(["train-wm", "--dataset", str(dataset), "--out", str(tmp_path / "r")]) == 2
+    assert "vtdata train-encoder" in capsys.readouterr().err  # tells what to run first
+    assert cli_main(["train-encoder", str(dataset), "--steps", "20"]) == 0
+    assert cli_main(["train-wm", "--dataset", str(dataset), "--out", str(tmp_path / "r")]) == 2
+    assert "vtdata encode" in capsys.readouterr().err
+    assert cli_main(["encode", str(dataset)]) == 0
+    cache = next((dataset / "latents").iterdir())
+    data = load_cache(cache)
+    frames = 2 * 60  # two 2 s episodes at 30 Hz
+    assert np.load(cache / "vision.npy", mmap_mode="r").shape[0] == frames
+    assert len(data) == 2 * 5 and sorted(set(data.groups)) == [0, 1]  # five 6 Hz phases per episode
+    assert data.vision[0].shape[1:] == (24, 16) and data.tactile[0].shape[1:] == (4 * 12, 16)  # 4x6 + 4 x 3x4 tokens
+    assert data.actions[0].shape[1:] == (5, 8)
+    run = tmp_path / "run"
+    argv = ["train-wm", "--dataset", str(dataset), "--out", str(run), "--steps", "4", "--batch-size", "2"]
+    assert cli_main(argv) == 0
+    assert cli_main(argv) == 2 and "--resume" in capsys.readouterr().err  # no silent overwrite
+    more = [*argv[:-4], "--steps", "6", "--batch-size", "2", "--resume"]
+    assert cli_main(more) == 0
+    rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows] == [1, 2, 3, 4, 5, 6]
+    config = json.loads((run / "config.json").read_text())
+    assert config["model"]["vision_tokens"] == 24 and config["model"]["use_tactile"]
+    vision_only = tmp_path / "v"
+    argv = ["train-wm", "--dataset", str(dataset), "--out", str(vision_only), "--steps", "2", "--no-tactile"]
+    assert cli_main([*argv, "--batch-size", "2"]) == 0
+    assert not json.loads((vision_only / "config.json").read_text())["model"]["use_tactile"]

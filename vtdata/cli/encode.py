@@ -1,0 +1,25 @@
+"""``vtdata encode``: run the dataset's encoders once over every frame into a latent cache."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
+    parser = sub.add_parser(
+        name,
+        help="encode a dataset into a latent cache",
+        description="Encode every frame with the dataset's encoders (DATASET/encoders/) into a memory-mappable "
+        "latent cache under DATASET/latents/, keyed by the encoders' identity.",
+    )
+    parser.add_argument("dataset", type=Path, help="dataset folder")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vtdata.latents import encode_dataset
+
+    print(f"Latent cache: {encode_dataset(args.dataset)}")
+    print(f"Next: vtdata train-wm --dataset {args.dataset} --out runs/wm")
+    return 0

@@ -1,0 +1,50 @@
+"""``vtdata train-wm``: train the visuo-tactile world model on a dataset's latent cache."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from vtdata.errors import VtdataError
+
+
+def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
+    parser = sub.add_parser(
+        name,
+        help="train the world model",
+        description="Train the world model on the dataset's latent cache (run train-encoder and encode first).",
+    )
+    parser.add_argument("--dataset", type=Path, required=True, help="dataset folder")
+    parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log.jsonl, config.json)")
+    parser.add_argument("--preset", default="tiny", help="model preset: tiny or paper (default tiny)")
+    parser.add_argument("--steps", type=int, default=2000, help="optimizer steps (default 2000)")
+    parser.add_argument("--batch-size", type=int, default=16, help="windows per step (default 16)")
+    parser.add_argument("--no-tactile", action="store_true", help="the vision-only baseline (V-WM)")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/ckpt.pt")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vtdata.latents import find_cache
+    from vtwm.latents import load_cache
+    from vtwm.model import preset
+    from vtwm.train import TrainConfig, Trainer
+
+    ckpt = args.out / "ckpt.pt"
+    if ckpt.exists() and not args.resume:
+        raise VtdataError(f"{ckpt} exists; pass --resume to continue it, or choose another --out")
+    if args.resume and not ckpt.exists():
+        raise VtdataError(f"--resume: no checkpoint at {ckpt}")
+    data = load_cache(find_cache(args.dataset), use_tactile=not args.no_tactile)
+    shapes = {"vision_tokens": data.vision[0].shape[1], "vision_dim": data.vision[0].shape[2]}
+    if data.tactile:
+        shapes.update(tactile_tokens=data.tactile[0].shape[1], tactile_dim=data.tactile[0].shape[2])
+    model_cfg = preset(args.preset, use_tactile=not args.no_tactile, **shapes)
+    train_cfg = TrainConfig(steps=args.steps, batch_size=args.batch_size, warmup=min(100, args.steps // 10))
+    trainer = Trainer(data, model_cfg, train_cfg, args.out)
+    if args.resume:
+        trainer.load(ckpt)
+    rows = trainer.fit()
+    last = rows[-1] if rows else {"step": trainer.step, "loss": float("nan")}
+    print(f"Trained to step {last['step']}: loss {last['loss']:.4f}; checkpoint {ckpt}")
+    return 0

@@ -1,0 +1,151 @@
+"""The offline default encoder: a small convolutional autoencoder trained on the dataset's own frames.
+
+Frames are resized to ``input_hw``, encoded by stride-2 convolutions into a ``(h, w, latent_dim)`` grid
+(``h = H / 2**levels``), read out as ``h * w`` tokens; the decoder mirrors it, so imagined latents can be
+looked at. ``identity`` hashes the weights, so a retrained encoder gets a new latent cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import itertools
+import logging
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F  # noqa: N812
+from tqdm import tqdm
+
+from vtwm.errors import VtwmError, WeightsNotFound
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class ConvAEConfig:
+    """Autoencoder settings.
+
+    Attributes:
+        input_hw: Frames are resized to this (height, width) [px]; both divisible by ``2**levels``.
+        latent_dim: Channels of a latent token.
+        base: Channels of the first convolution (doubling per level, at most 8x).
+        levels: Stride-2 stages (the token grid is ``input_hw / 2**levels``).
+    """
+
+    input_hw: tuple[int, int] = (64, 96)
+    latent_dim: int = 16
+    base: int = 16
+    levels: int = 4
+
+    def __post_init__(self) -> None:
+        self.input_hw = (int(self.input_hw[0]), int(self.input_hw[1]))
+        step = 2**self.levels
+        if self.input_hw[0] % step or self.input_hw[1] % step:
+            raise VtwmError(f"input_hw {self.input_hw} must be divisible by 2**levels = {step}")
+        if self.latent_dim < 1 or self.base < 1 or self.levels < 1:
+            raise VtwmError("latent_dim, base and levels must be >= 1")
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        return self.input_hw[0] // 2**self.levels, self.input_hw[1] // 2**self.levels
+
+    @property
+    def tokens(self) -> int:
+        return self.grid[0] * self.grid[1]
+
+
+class ConvAutoencoder(nn.Module):
+    """Encoder and decoder of one camera (or one kind of tactile image).
+
+    Args:
+        config: Architecture.
+        name: What it encodes (``scene``, ``tactile``), part of its identity.
+    """
+
+    def __init__(self, config: ConvAEConfig, name: str) -> None:
+        super().__init__()
+        self.config, self.name = config, name
+        chans = [3] + [config.base * min(2**i, 8) for i in range(config.levels)]
+        enc: list[nn.Module] = []
+        for cin, cout in itertools.pairwise(chans):
+            enc += [nn.Conv2d(cin, cout, 4, stride=2, padding=1), nn.GELU()]
+        enc.append(nn.Conv2d(chans[-1], config.latent_dim, 1))
+        self.encoder = nn.Sequential(*enc)
+        dec: list[nn.Module] = [nn.Conv2d(config.latent_dim, chans[-1], 1), nn.GELU()]
+        rev = chans[::-1]
+        for cin, cout in itertools.pairwise(rev):
+            dec += [nn.ConvTranspose2d(cin, cout if cout != 3 else config.base, 4, stride=2, padding=1), nn.GELU()]
+        dec.append(nn.Conv2d(config.base, 3, 3, padding=1))
+        self.decoder = nn.Sequential(*dec)
+
+    @property
+    def identity(self) -> str:
+        """``conv_ae:<name>:<hash of config and weights>``."""
+        buf = io.BytesIO()
+        torch.save({k: v.cpu() for k, v in self.state_dict().items()}, buf)
+        digest = hashlib.sha256(repr(asdict(self.config)).encode() + buf.getvalue()).hexdigest()[:12]
+        return f"conv_ae:{self.name}:{digest}"
+
+    def _prepare(self, frames: torch.Tensor) -> torch.Tensor:
+        x = frames.permute(0, 3, 1, 2).float() / 255.0  # (B, 3, H, W)
+        if tuple(x.shape[-2:]) != self.config.input_hw:
+            x = F.interpolate(x, size=self.config.input_hw, mode="bilinear", align_corners=False, antialias=True)
+        return x
+
+    def encode(self, frames: torch.Tensor) -> torch.Tensor:
+        """``(B, H, W, 3)`` uint8 -> ``(B, S, D)`` tokens."""
+        z = self.encoder(self._prepare(frames))  # (B, D, h, w)
+        return z.flatten(2).transpose(1, 2)
+
+    def decode(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``(B, S, D)`` tokens -> ``(B, h_in, w_in, 3)`` uint8 frames at ``input_hw``."""
+        return (self._reconstruct(tokens).clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 2, 3, 1)
+
+    def _reconstruct(self, tokens: torch.Tensor) -> torch.Tensor:
+        h, w = self.config.grid
+        z = tokens.transpose(1, 2).reshape(tokens.shape[0], self.config.latent_dim, h, w)
+        return self.decoder(z)  # (B, 3, H, W) in about [0, 1]
+
+    def reconstruction_loss(self, frames: torch.Tensor) -> torch.Tensor:
+        x = self._prepare(frames)
+        return F.mse_loss(self._reconstruct(self.encode(frames)), x)
+
+    def save(self, path: Path) -> None:
+        torch.save({"config": asdict(self.config), "name": self.name, "state": self.state_dict()}, path)
+
+    @classmethod
+    def load(cls, path: Path) -> ConvAutoencoder:
+        if not Path(path).exists():
+            raise WeightsNotFound(f"No autoencoder weights at {path}; train them with `vtdata train-encoder`")
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        model = cls(ConvAEConfig(**ckpt["config"]), ckpt["name"])
+        model.load_state_dict(ckpt["state"])
+        return model.eval()
+
+
+def train_autoencoder(
+    model: ConvAutoencoder, frames: np.ndarray, steps: int, batch_size: int = 32, lr: float = 2e-3, seed: int = 0
+) -> list[float]:
+    """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8; returns the loss per step (tqdm progress)."""
+    if len(frames) == 0:
+        raise VtwmError("no frames to train the autoencoder on")
+    g = torch.Generator().manual_seed(seed)
+    data = torch.from_numpy(np.ascontiguousarray(frames))
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
+    model.train()
+    history = []
+    for step in tqdm(range(steps), desc=f"train-encoder {model.name}", leave=False):
+        idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
+        for group in opt.param_groups:  # cosine decay to 5 %
+            group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
+        loss = model.reconstruction_loss(data[idx])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        history.append(float(loss.detach()))
+    model.eval()
+    return history

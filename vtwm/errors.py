@@ -1,0 +1,11 @@
+"""Errors of the world-model package, under one base class."""
+
+from __future__ import annotations
+
+
+class VtwmError(Exception):
+    """Base class of vtwm's errors."""
+
+
+class WeightsNotFound(VtwmError):
+    """Pretrained weights are not at the given path and could not be fetched."""
