@@ -53,3 +53,76 @@ def test_bad_settings_and_missing_weights_are_clear(tmp_path):
         ConvAEConfig(input_hw=(50, 64))
     with pytest.raises(WeightsNotFound, match="vtdata train-encoder"):
         ConvAutoencoder.load(tmp_path / "nope.pt")
+
+
+class _TinyCosmosEncoder(torch.nn.Module):
+    """A random-weight stand-in with the Cosmos encoder's contract: [-1, 1] BCHW in, (latent,) out."""
+
+    def __init__(self, compression: int):
+        super().__init__()
+        self.conv = torch.nn.Conv2d(3, 16, compression, stride=compression)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor]:
+        return (self.conv(x),)
+
+
+class _TinyCosmosDecoder(torch.nn.Module):
+    def __init__(self, compression: int):
+        super().__init__()
+        self.up = torch.nn.ConvTranspose2d(16, 3, compression, stride=compression)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.up(z))
+
+
+class _TinySparsh(torch.nn.Module):
+    """Stand-in ViT contract: (B, 6, 224, 224) in, (B, 196, D) patch tokens out."""
+
+    def __init__(self, dim: int = 32):
+        super().__init__()
+        self.patch = torch.nn.Conv2d(6, dim, 16, stride=16)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.patch(x).flatten(2).transpose(1, 2)
+
+
+def test_cosmos_adapter_tokens_and_decoding_with_a_stand_in(tmp_path):
+    from vtwm.encoders.cosmos import CosmosTokenizer
+
+    torch.jit.script(_TinyCosmosEncoder(16)).save(str(tmp_path / "encoder.jit"))
+    torch.jit.script(_TinyCosmosDecoder(16)).save(str(tmp_path / "decoder.jit"))
+    tok = CosmosTokenizer(tmp_path, input_hw=(64, 96), compression=16)
+    assert isinstance(tok, FrameEncoder)
+    tokens = tok.encode(torch.from_numpy(_frames(2, 192, 320)))
+    assert tokens.shape == (2, 4 * 6, 16)
+    assert tok.decode(tokens).shape == (2, 64, 96, 3)
+    assert tok.identity.startswith("cosmos:")
+    with pytest.raises(VtwmError, match="multiples of the compression 16"):
+        CosmosTokenizer(tmp_path, input_hw=(60, 96))
+
+
+def test_sparsh_adapter_pairs_frames_and_subtracts_the_background(tmp_path):
+    from vtwm.encoders.sparsh import SparshEncoder, frame_pairs
+
+    torch.jit.script(_TinySparsh()).save(str(tmp_path / "sparsh.jit"))
+    frames = _frames(10)
+    background = frames[0]
+    enc = SparshEncoder(tmp_path, background)
+    pairs = frame_pairs(frames, gap=5)
+    assert pairs.shape == (10, 2, 120, 160, 3)
+    np.testing.assert_array_equal(pairs[7, 0], frames[2])
+    x = enc.prepare(torch.from_numpy(pairs[:1]))
+    assert x.shape == (1, 6, 224, 224) and float(x.abs().max()) == 0.0  # frame 0 minus its own background
+    assert enc.encode(torch.from_numpy(pairs)).shape == (10, 196, 32)
+    with pytest.raises(VtwmError, match="frame pairs"):
+        enc.encode(torch.from_numpy(frames))
+
+
+def test_pretrained_weights_missing_offline_say_so(tmp_path):
+    from vtwm.encoders.cosmos import CosmosTokenizer
+    from vtwm.encoders.sparsh import SparshEncoder
+
+    with pytest.raises(WeightsNotFound, match="downloads are off"):
+        CosmosTokenizer("nvidia/Cosmos-0.1-Tokenizer-CI16x16")
+    with pytest.raises(WeightsNotFound, match=r"lacks sparsh\.jit"):
+        SparshEncoder(tmp_path, np.zeros((120, 160, 3), np.uint8))
