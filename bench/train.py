@@ -1,8 +1,10 @@
-"""World-model training speed on CPU: samples/s and tokens/s of the ``tiny`` preset.
+"""World-model training speed on CPU, and the latent cache's read speed against video decoding.
 
-Usage: python bench/train.py [--steps 30] [--batch 16] [--threads N]
-Synthetic latents of the preset's shapes (what a latent cache feeds the trainer); the last line is one
-JSON object with the figures.
+Usage: python bench/train.py [--steps 30] [--batch 16] [--threads N] [--windows 20] [--dataset DIR]
+Training: samples/s and tokens/s of the ``tiny`` preset on synthetic latents of its shapes. Cache: random
+9-frame 6 Hz windows read from a latent cache, against decoding the same windows (scene + four tactile
+videos) through ``LeRobotDataset`` with ``delta_timestamps``; without ``--dataset`` a small push dataset
+is recorded, and its encoders trained briefly, in a temporary folder. The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    parser.add_argument("--windows", type=int, default=20, help="windows decoded through LeRobotDataset")
+    parser.add_argument("--dataset", type=Path, default=None, help="a recorded dataset (default: record one)")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -68,7 +72,56 @@ def main() -> None:
             f"{row['model']}: {row['samples_per_s']} windows/s, {row['tokens_per_s']} tokens/s ({row['params']} params)"
         )
         results.append(row)
-    print(json.dumps({"bench": "train", "threads": torch.get_num_threads(), "results": results}))
+    cache = bench_cache(args.dataset, args.windows)
+    print(
+        f"cache: {cache['cache_windows_per_s']} windows/s, LeRobotDataset video decoding: "
+        f"{cache['decode_windows_per_s']} windows/s, ratio {cache['ratio']}x"
+    )
+    print(json.dumps({"bench": "train", "threads": torch.get_num_threads(), "results": results, "cache": cache}))
+
+
+def bench_cache(dataset: Path | None, windows: int) -> dict:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vtdata import schema
+    from vtdata.collect import RecordConfig, record
+    from vtdata.latents import encode_dataset, find_cache, train_encoders
+    from vtwm.latents import load_cache
+
+    if dataset is None:
+        dataset = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "push"
+        record(RecordConfig(task="push", episodes=2, out=dataset, seed=0, failure_rate=0.0), progress=False)
+    if not (dataset / "encoders" / "scene.pt").is_file():
+        train_encoders(dataset, steps=20)
+    try:
+        folder = find_cache(dataset)
+    except Exception:
+        folder = encode_dataset(dataset)
+    context, rate = 9, 6.0
+    t0 = time.perf_counter()
+    data = load_cache(folder)
+    g = torch.Generator().manual_seed(0)
+    reads = max(windows * 10, 100)
+    for _ in range(reads):
+        data.windows(list(range(len(data))), context, 1, g)
+    cache_rate = reads / (time.perf_counter() - t0)
+    keys = [schema.SCENE_KEY] + [k for k in LeRobotDataset("vtdata/b", root=dataset).meta.video_keys if "tactile" in k]
+    deltas = {k: [i / rate for i in range(context)] for k in keys}
+    ds = LeRobotDataset("vtdata/b", root=dataset, delta_timestamps=deltas, video_backend="pyav")
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for i in rng.integers(0, len(ds) - int(context * 30 / rate), size=windows):
+        ds[int(i)]
+    decode_rate = windows / (time.perf_counter() - t0)
+    return {
+        "cache_windows_per_s": round(cache_rate, 1),
+        "decode_windows_per_s": round(decode_rate, 2),
+        "ratio": round(cache_rate / decode_rate, 1),
+        "context": context,
+    }
 
 
 if __name__ == "__main__":

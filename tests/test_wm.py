@@ -154,3 +154,33 @@ def test_bad_settings_name_what_is_valid():
         preset("tiny", width=30, heads=4)
     with pytest.raises(ConfigError, match="warmup"):
         TrainConfig(steps=10, warmup=10)
+
+
+def _ddp_worker(rank, world, port, out, result):
+    import os
+
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE=str(world), RANK=str(rank))
+    torch.set_num_threads(1)
+    episodes = [_episode(seed=s) for s in range(4)]
+    data = LatentEpisodes([e[0] for e in episodes], [e[1] for e in episodes], [e[2] for e in episodes], "synthetic")
+    cfg = TrainConfig(steps=3, batch_size=2, warmup=1, horizon=2, val_fraction=0.0, ckpt_every=3)
+    trainer = Trainer(data, _small(), cfg, out)
+    trainer.fit(progress=False)
+    result[rank] = torch.cat([p.detach().flatten() for p in trainer.model.parameters()]).numpy()
+    torch.distributed.destroy_process_group()
+
+
+@pytest.mark.slow
+def test_ddp_processes_stay_in_sync_and_one_writes(tmp_path):
+    import socket
+
+    import torch.multiprocessing as mp
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    manager = mp.Manager()
+    result = manager.dict()
+    mp.spawn(_ddp_worker, args=(2, port, tmp_path, result), nprocs=2, join=True)
+    np.testing.assert_array_equal(result[0], result[1])  # gradients were averaged: same weights everywhere
+    assert len((tmp_path / "log.jsonl").read_text().splitlines()) == 3  # rank 0 alone logs

@@ -75,6 +75,18 @@ class TrainConfig:
             raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
 
 
+def _init_distributed() -> tuple[int, int]:
+    """(rank, world size): joins the process group when launched by ``torchrun`` with several processes."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), dist.get_world_size()
+
+
 def get_lr(step: int, cfg: TrainConfig) -> float:
     """Learning rate at ``step``: linear warmup to ``lr``, then cosine decay to ``min_lr`` at ``steps``."""
     if step < cfg.warmup:
@@ -136,7 +148,9 @@ class LatentEpisodes:
         return {k: torch.from_numpy(np.stack(v)).float() for k, v in out.items() if v}
 
 
-def losses(model: WorldModel, batch: dict[str, torch.Tensor], context: int, horizon: int) -> dict[str, torch.Tensor]:
+def losses(
+    model: torch.nn.Module, batch: dict[str, torch.Tensor], context: int, horizon: int
+) -> dict[str, torch.Tensor]:
     """L1 teacher-forcing loss over all next-step predictions and L1 sampling loss, per modality.
 
     ``batch`` windows hold ``context`` frames: teacher forcing predicts frames 1.. from all of them; the
@@ -167,6 +181,17 @@ def losses(model: WorldModel, batch: dict[str, torch.Tensor], context: int, hori
     return out
 
 
+class _Objective(torch.nn.Module):
+    """The loss terms as one module, so DistributedDataParallel sees a single forward per step."""
+
+    def __init__(self, model: WorldModel, context: int, horizon: int) -> None:
+        super().__init__()
+        self.model, self.context, self.horizon = model, context, horizon
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return losses(self.model, batch, self.context, self.horizon)
+
+
 def total_loss(parts: dict[str, torch.Tensor], sampling_weight: float) -> torch.Tensor:
     tf = sum(v for k, v in parts.items() if k.startswith("tf_"))
     sample = sum(v for k, v in parts.items() if k.startswith("sample_"))
@@ -188,8 +213,18 @@ class Trainer:
             raise ConfigError("the dataset has no tactile latents; train with use_tactile off (--no-tactile)")
         self.data, self.mcfg, self.cfg, self.out = data, model_config, config, Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        torch.manual_seed(config.seed)
-        self.model = WorldModel(model_config)
+        self.rank, self.world = _init_distributed()
+        self.device = torch.device(
+            f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu"
+        )
+        torch.manual_seed(config.seed)  # the same initial weights in every process
+        self.model = WorldModel(model_config).to(self.device)
+        self.objective: torch.nn.Module = _Objective(self.model, model_config.context, config.horizon)
+        if self.world > 1:  # one DDP forward computes every loss term, then one backward
+            from torch.nn.parallel import DistributedDataParallel
+
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.objective = DistributedDataParallel(self.objective, device_ids=ids)
         decay = [p for n, p in self.model.named_parameters() if p.dim() >= 2]
         rest = [p for n, p in self.model.named_parameters() if p.dim() < 2]
         self.opt = torch.optim.AdamW(
@@ -204,11 +239,12 @@ class Trainer:
             raise ConfigError(f"horizon ({config.horizon}) must be shorter than the context ({self.window})")
 
     def _batch(self, episodes: list[int], step: int, salt: int) -> dict[str, torch.Tensor]:
-        g = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step * 7 + salt)  # a pure function of the step
+        # a pure function of the step (and of the process under DDP), so resumed runs repeat exactly
+        g = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step * 7 + salt + 7919 * self.rank)
         batch = self.data.windows(episodes, self.window, self.cfg.batch_size, g)
         if not self.mcfg.use_tactile:
             batch.pop("tactile", None)
-        return batch
+        return {k: v.to(self.device) for k, v in batch.items()}
 
     def train_step(self) -> dict[str, float]:
         """One optimizer step; returns the losses (before the step) by name."""
@@ -216,7 +252,7 @@ class Trainer:
         lr = get_lr(self.step, self.cfg)
         for group in self.opt.param_groups:
             group["lr"] = lr
-        parts = losses(self.model, self._batch(self.train_eps, self.step, 0), self.window, self.cfg.horizon)
+        parts = self.objective(self._batch(self.train_eps, self.step, 0))
         loss = total_loss(parts, self.cfg.sampling_weight)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -246,6 +282,8 @@ class Trainer:
 
     def save(self) -> Path:
         path = self.out / "ckpt.pt"
+        if self.rank != 0:  # one writer under DDP
+            return path
         tmp = path.with_suffix(".tmp")
         torch.save(
             {
@@ -262,7 +300,7 @@ class Trainer:
         return path
 
     def load(self, path: Path) -> None:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = torch.load(path, map_location=self.device, weights_only=False)
         if ckpt["model_config"] != asdict(self.mcfg):
             raise ConfigError(f"checkpoint {path} was trained with another model config: {ckpt['model_config']}")
         if ckpt["encoder_identity"] != self.data.identity:
@@ -280,6 +318,8 @@ class Trainer:
         Returns the log rows of this call.
         """
         end = self.cfg.steps if stop_at is None else min(stop_at, self.cfg.steps)
+        if self.rank != 0:
+            progress = False
         (self.out / "config.json").write_text(
             json.dumps({"model": asdict(self.mcfg), "train": asdict(self.cfg), "encoder": self.data.identity}, indent=2)
         )
@@ -291,7 +331,8 @@ class Trainer:
                 if self.step % self.cfg.eval_every == 0 or self.step == self.cfg.steps:
                     row.update(self.validate())
                 rows.append(row)
-                log.write(json.dumps(row) + "\n")
+                if self.rank == 0:
+                    log.write(json.dumps(row) + "\n")
                 bar.update(1)
                 bar.set_postfix(loss=f"{row['loss']:.4f}")
                 if self.step % self.cfg.ckpt_every == 0 or self.step == end:
