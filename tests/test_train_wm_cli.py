@@ -48,3 +48,24 @@ def test_encode_then_train_and_resume(dataset, tmp_path, capsys):
     argv = ["train-wm", "--dataset", str(dataset), "--out", str(vision_only), "--steps", "2", "--no-tactile"]
     assert cli_main([*argv, "--batch-size", "2"]) == 0
     assert not json.loads((vision_only / "config.json").read_text())["model"]["use_tactile"]
+
+
+def test_encode_with_pretrained_adapters(dataset, tmp_path):
+    """`vtdata encode --vision cosmos:... --tactile sparsh:...` (random-weight stand-ins for the weights)."""
+    import torch
+    from test_encoders import _TinyCosmosDecoder, _TinyCosmosEncoder, _TinySparsh
+
+    cosmos, sparsh = tmp_path / "cosmos", tmp_path / "sparsh"
+    cosmos.mkdir()
+    sparsh.mkdir()
+    torch.jit.script(_TinyCosmosEncoder(16)).save(str(cosmos / "encoder.jit"))
+    torch.jit.script(_TinyCosmosDecoder(16)).save(str(cosmos / "decoder.jit"))
+    torch.jit.script(_TinySparsh(8)).save(str(sparsh / "sparsh.jit"))
+    assert cli_main(["encode", str(dataset), "--vision", f"cosmos:{cosmos}", "--tactile", f"sparsh:{sparsh}"]) == 0
+    current = dataset / "latents" / (dataset / "latents" / "current").read_text().strip()
+    data = load_cache(current)
+    assert data.vision[0].shape[1:] == (16 * 16, 16)  # 256x256 / 16
+    assert data.tactile[0].shape[1:] == (4 * 196, 8)  # four sensors of 14x14 patch tokens
+    info = json.loads((current / "cache.json").read_text())
+    assert info["identities"]["scene"].startswith("cosmos:") and info["identities"]["tactile"].startswith("sparsh:")
+    assert cli_main(["encode", str(dataset), "--vision", "clip"]) == 2

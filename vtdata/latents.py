@@ -60,44 +60,82 @@ def _encode_frames(encoder: object, frames: list[np.ndarray], batch: int) -> np.
     return torch.cat([encoder.encode(x[i : i + batch]) for i in range(0, len(x), batch)]).numpy()  # type: ignore[attr-defined]
 
 
-def encode_dataset(root: Path, batch: int = 64) -> Path:
-    """Run the dataset's encoders over every frame; write the latent cache; return its folder."""
+def _scene_encoder(root: Path, spec: str) -> object:
+    """``ae`` (the dataset's trained autoencoder) or ``cosmos:SOURCE`` (folder or hub id)."""
+    from vtwm.encoders import ConvAutoencoder
+
+    if spec == "ae":
+        return ConvAutoencoder.load(Path(root) / ENCODERS / "scene.pt")
+    if spec.startswith("cosmos:"):
+        from vtwm.encoders.cosmos import CosmosTokenizer
+
+        return CosmosTokenizer(spec.removeprefix("cosmos:"))
+    raise VtdataError(f"Unknown vision encoder {spec!r}. Valid: ae, cosmos:FOLDER_OR_HUB_ID")
+
+
+def _tactile_encoder(root: Path, spec: str, finger: str) -> tuple[object, bool]:
+    """(encoder, takes frame pairs): ``ae`` or ``sparsh:SOURCE`` (with the sensor's recorded background)."""
+    from vtwm.encoders import ConvAutoencoder
+
+    if spec == "ae":
+        return ConvAutoencoder.load(Path(root) / ENCODERS / "tactile.pt"), False
+    if spec.startswith("sparsh:"):
+        import cv2
+
+        from vtwm.encoders.sparsh import SparshEncoder
+
+        path = Path(root) / "meta" / "vtdata" / f"tactile_background_{finger}.png"
+        if not path.is_file():
+            raise VtdataError(f"{root} has no tactile background for {finger} ({path}); Sparsh needs it")
+        return SparshEncoder(spec.removeprefix("sparsh:"), cv2.imread(str(path))[..., ::-1].copy()), True
+    raise VtdataError(f"Unknown tactile encoder {spec!r}. Valid: ae, sparsh:FOLDER_OR_HUB_ID")
+
+
+def encode_dataset(root: Path, vision: str = "ae", tactile: str = "ae", batch: int = 64) -> Path:
+    """Run the chosen encoders over every frame; write the latent cache (and mark it the dataset's
+    current one); return its folder.
+
+    Args:
+        vision: ``ae`` or ``cosmos:SOURCE``.
+        tactile: ``ae`` or ``sparsh:SOURCE`` (pairs of frames 5 apart, 0.17 s at 30 Hz).
+    """
     import torch
 
-    from vtwm.encoders import ConvAutoencoder
+    from vtwm.encoders.sparsh import frame_pairs
     from vtwm.latents import cache_key, write_cache
 
-    enc = Path(root) / ENCODERS
-    scene_ae = ConvAutoencoder.load(enc / "scene.pt")
-    tactile_ae = ConvAutoencoder.load(enc / "tactile.pt")
-    identities = {"scene": scene_ae.identity, "tactile": tactile_ae.identity}
-    vision, tactile, actions = [], [], []
+    scene_enc = _scene_encoder(root, vision)
+    fingers = [k.removeprefix("observation.images.tactile_") for k in _tactile_keys(load_episode(root, 0)[2])]
+    tactile_enc = {f: _tactile_encoder(root, tactile, f) for f in fingers}
+    identities = {"scene": scene_enc.identity, "tactile": next(iter(tactile_enc.values()))[0].identity}  # type: ignore[attr-defined]
+    vis, tac, actions = [], [], []
     fps = 30.0
     with torch.no_grad():
         for e in tqdm(range(_episodes(root)), desc="encode"):
             meta, table, videos = load_episode(root, e)
             fps = float(meta.fps)
             n = len(table["frame_index"])
-            vision.append(_encode_frames(scene_ae, videos[schema.SCENE_KEY][:n], batch))
-            tactile.append(
-                np.concatenate([_encode_frames(tactile_ae, videos[k][:n], batch) for k in _tactile_keys(videos)], 1)
-            )
+            vis.append(_encode_frames(scene_enc, videos[schema.SCENE_KEY][:n], batch))
+            per_sensor = []
+            for f in fingers:
+                encoder, pairs = tactile_enc[f]
+                frames = videos[schema.tactile_key(f)][:n]
+                inputs = list(frame_pairs(np.stack(frames), gap=5)) if pairs else frames
+                per_sensor.append(_encode_frames(encoder, inputs, batch))
+            tac.append(np.concatenate(per_sensor, axis=1))
             actions.append(np.asarray(table[schema.ACTION_KEY], dtype=np.float32))
-    folder = Path(root) / "latents" / cache_key(identities)
-    return write_cache(folder, vision, tactile, actions, identities, fps)
+    key = cache_key(identities)
+    folder = write_cache(Path(root) / "latents" / key, vis, tac, actions, identities, fps)
+    (Path(root) / "latents" / "current").write_text(key + "\n")
+    return folder
 
 
 def find_cache(root: Path) -> Path:
-    """The latent cache of the dataset's current encoders."""
-    from vtwm.encoders import ConvAutoencoder
-    from vtwm.latents import cache_key
-
-    enc = Path(root) / ENCODERS
-    if not (enc / "scene.pt").is_file():
+    """The dataset's current latent cache (the last one ``vtdata encode`` wrote)."""
+    current = Path(root) / "latents" / "current"
+    if not (Path(root) / ENCODERS / "scene.pt").is_file() and not current.is_file():
         raise VtdataError(f"{root} has no trained encoders; run `vtdata train-encoder {root}` first")
-    identities = {k: ConvAutoencoder.load(enc / f"{k}.pt").identity for k in ("scene", "tactile")}
-
-    folder = Path(root) / "latents" / cache_key(identities)
-    if not (folder / "cache.json").is_file():
-        raise VtdataError(f"{root} has no latent cache for its encoders; run `vtdata encode {root}` first")
+    folder = Path(root) / "latents" / (current.read_text().strip() if current.is_file() else "")
+    if not current.is_file() or not (folder / "cache.json").is_file():
+        raise VtdataError(f"{root} has no latent cache; run `vtdata encode {root}` first")
     return folder

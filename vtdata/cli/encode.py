@@ -14,12 +14,14 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
         "latent cache under DATASET/latents/, keyed by the encoders' identity.",
     )
     parser.add_argument("dataset", type=Path, help="dataset folder")
+    parser.add_argument("--vision", default="ae", help="scene encoder: ae (default) or cosmos:FOLDER_OR_HUB_ID")
+    parser.add_argument("--tactile", default="ae", help="tactile encoder: ae (default) or sparsh:FOLDER_OR_HUB_ID")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from vtdata.latents import encode_dataset
 
-    print(f"Latent cache: {encode_dataset(args.dataset)}")
+    print(f"Latent cache: {encode_dataset(args.dataset, vision=args.vision, tactile=args.tactile)}")
     print(f"Next: vtdata train-wm --dataset {args.dataset} --out runs/wm")
     return 0
