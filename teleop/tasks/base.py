@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from teleop.config import require
 from teleop.robot import HAND_PREFIX
 
 
@@ -100,6 +101,23 @@ class Task(abc.ABC):
         adr = self._qpos_adr[index]
         data.qpos[adr : adr + 3] = pos
         data.qpos[adr + 3 : adr + 7] = quat
+
+
+def require_placement(x_range: tuple[float, float], y_range: tuple[float, float], min_separation: float) -> None:
+    """Check a task's placement settings: (low, high) ranges and a separation they can satisfy [m]."""
+    require(x_range[0] <= x_range[1] and y_range[0] <= y_range[1], "ranges must be (low, high)")
+    span = np.hypot(x_range[1] - x_range[0], y_range[1] - y_range[0])
+    require(0 < min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+
+
+def sample_apart(
+    rng: np.random.Generator, x_range: tuple[float, float], y_range: tuple[float, float], min_separation: float
+) -> np.ndarray:
+    """Two table positions ``(2, 2)`` drawn uniformly from the ranges, at least ``min_separation`` apart [m]."""
+    while True:
+        xy = rng.uniform([x_range[0], y_range[0]], [x_range[1], y_range[1]], size=(2, 2))
+        if np.linalg.norm(xy[0] - xy[1]) >= min_separation:
+            return xy
 
 
 def yaw_quat(yaw: float) -> np.ndarray:

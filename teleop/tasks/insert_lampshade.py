@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, up_axis, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
 
 
 @dataclass
@@ -57,9 +57,7 @@ class InsertLampshadeConfig(TaskConfig):
         )
         require(0 < self.below < self.post_height, "below must be in (0, post_height) [m]")
         require(self.shade_mass > 0 and self.lamp_mass > 0, "masses must be > 0 [kg]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
-        span = np.hypot(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
-        require(0 < self.min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
 
 class InsertLampshadeTask(Task):
@@ -136,10 +134,7 @@ class InsertLampshadeTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         for k in range(2):
             self.set_object_pose(data, k, np.array([*xy[k], 0.0]), yaw_quat(rng.uniform(-np.pi, np.pi)))
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, up_axis, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
 
 
 @dataclass
@@ -46,9 +46,7 @@ class InsertTableLegConfig(TaskConfig):
         require(0 < self.floor < self.socket_height, "need 0 < floor < socket_height [m]")
         require(0 < self.depth <= self.socket_height - self.floor, "depth must be in (0, socket_height - floor] [m]")
         require(self.leg_mass > 0 and self.socket_mass > 0, "masses must be > 0 [kg]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
-        span = np.hypot(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
-        require(0 < self.min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
 
 class InsertTableLegTask(Task):
@@ -106,10 +104,7 @@ class InsertTableLegTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         self.set_object_pose(data, 0, np.array([*xy[0], cfg.leg_half[2]]), yaw_quat(rng.uniform(-0.3, 0.3)))
         self.set_object_pose(data, 1, np.array([*xy[1], 0.0]), yaw_quat(rng.uniform(-0.3, 0.3)))
 

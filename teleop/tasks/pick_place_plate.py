@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, up_axis, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
 
 
 @dataclass
@@ -43,9 +43,7 @@ class PickPlacePlateConfig(TaskConfig):
         require(self.fruit_radius > 0 and self.fruit_half_height > 0, "fruit sizes must be > 0 [m]")
         require(self.plate_radius > self.margin + self.fruit_radius, "plate_radius must exceed margin + fruit_radius")
         require(self.fruit_mass > 0 and self.plate_mass > 0, "masses must be > 0 [kg]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
-        span = np.hypot(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
-        require(0 < self.min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
 
 class PickPlacePlateTask(Task):
@@ -113,10 +111,7 @@ class PickPlacePlateTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         self.set_object_pose(data, 0, np.array([*xy[0], cfg.fruit_half_height]), yaw_quat(rng.uniform(-np.pi, np.pi)))
         self.set_object_pose(data, 1, np.array([*xy[1], cfg.plate_half_height]), yaw_quat(rng.uniform(-np.pi, np.pi)))
 

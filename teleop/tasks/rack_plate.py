@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, body_axis, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, body_axis, require_placement, sample_apart, yaw_quat
 
 
 @dataclass
@@ -53,9 +53,7 @@ class RackPlateConfig(TaskConfig):
         require(self.plate_thickness < self.slot_width, "the plate must fit in a slot (plate_thickness < slot_width)")
         require(self.divider_height < 2 * self.plate_radius, "dividers must be lower than the plate")
         require(self.plate_mass > 0 and self.rack_mass > 0, "masses must be > 0 [kg]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
-        span = np.hypot(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
-        require(0 < self.min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
     @property
     def pitch(self) -> float:
@@ -135,10 +133,7 @@ class RackPlateTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         stand, rack = xy
         stand_yaw, rack_yaw = rng.uniform(-cfg.yaw_range, cfg.yaw_range, size=2)
         self.set_object_pose(data, 2, np.array([*stand, 0.0]), yaw_quat(stand_yaw))

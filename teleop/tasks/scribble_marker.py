@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, yaw_quat
 
 
 @dataclass
@@ -64,7 +64,7 @@ class ScribbleMarkerConfig(TaskConfig):
         require(self.ink_spacing > 0 and self.ink_width > 0, "ink_spacing and ink_width must be > 0 [m]")
         require(self.max_ink >= 1, "max_ink must be >= 1")
         require(self.success_length > 0, "success_length must be > 0 [m]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
 
 class ScribbleMarkerTask(Task):
@@ -153,10 +153,7 @@ class ScribbleMarkerTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         cup, paper = xy
         self.set_object_pose(data, 2, np.array([*cup, 0.0]), yaw_quat(rng.uniform(-np.pi, np.pi)))
         floor = 0.006 + cfg.nib_length + cfg.marker_half_length

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, up_axis, yaw_quat
+from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
 
 
 @dataclass
@@ -41,9 +41,7 @@ class StackCubesConfig(TaskConfig):
     def __post_init__(self) -> None:
         require(self.blue_half > 0 and self.yellow_half > 0, "cube half-sizes must be > 0 [m]")
         require(self.blue_mass > 0 and self.yellow_mass > 0, "cube masses must be > 0 [kg]")
-        require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
-        span = np.hypot(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
-        require(0 < self.min_separation < span, f"min_separation must be in (0, {span:.3f}) for these ranges [m]")
+        require_placement(self.x_range, self.y_range, self.min_separation)
 
 
 class StackCubesTask(Task):
@@ -82,10 +80,7 @@ class StackCubesTask(Task):
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        while True:
-            xy = rng.uniform([cfg.x_range[0], cfg.y_range[0]], [cfg.x_range[1], cfg.y_range[1]], size=(2, 2))
-            if np.linalg.norm(xy[0] - xy[1]) >= cfg.min_separation:
-                break
+        xy = sample_apart(rng, cfg.x_range, cfg.y_range, cfg.min_separation)
         for k, half in enumerate((cfg.blue_half, cfg.yellow_half)):
             yaw = rng.uniform(-cfg.yaw_range, cfg.yaw_range)
             self.set_object_pose(data, k, np.array([*xy[k], half]), yaw_quat(yaw))
