@@ -45,12 +45,21 @@ class GraspPlan:
     yaw: float = 0.0
 
 
+def fold_turn(angle: float, symmetry: int) -> float:
+    """``angle`` folded into the smallest equivalent turn for a ``symmetry``-fold shape [rad]."""
+    period = 2 * np.pi / symmetry
+    return float((angle + period / 2) % period - period / 2)
+
+
 def face_yaw(quat: np.ndarray, symmetry: int = 4) -> float:
     """Yaw of a body about world z, folded into the smallest turn for a ``symmetry``-fold shape [rad]."""
     w, x, y, z = (float(v) for v in quat)
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    period = 2 * np.pi / symmetry
-    return float((yaw + period / 2) % period - period / 2)
+    return fold_turn(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)), symmetry)
+
+
+def squaring_turn(target_quat: np.ndarray, held_quat: np.ndarray, symmetry: int) -> float:
+    """The smallest turn about world z that lines a held ``symmetry``-fold object up with its target [rad]."""
+    return fold_turn(face_yaw(target_quat, symmetry) - face_yaw(held_quat, symmetry), symmetry)
 
 
 def _yawed(yaw: float) -> tuple[np.ndarray, np.ndarray]:

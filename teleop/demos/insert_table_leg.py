@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw
+from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw, squaring_turn
 from teleop.env import Frame
 from teleop.tasks.base import up_axis
 
@@ -33,8 +33,7 @@ class InsertTableLegDemonstrator(PickPlaceDemonstrator):
 
     def place_turn(self, frame: Frame) -> float:
         """Square the leg with the hole: the smallest turn between their yaws (4-fold symmetric)."""
-        turn = face_yaw(frame.env_state[10:14]) - face_yaw(frame.env_state[3:7])
-        return float((turn + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+        return squaring_turn(frame.env_state[10:14], frame.env_state[3:7], 4)
 
     def place(self, frame: Frame) -> np.ndarray:
         socket = frame.env_state[7:10].astype(np.float64)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw
+from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw, squaring_turn
 from teleop.env import Frame
 
 PLATE_RADIUS, PLATE_THICKNESS, BASE_HEIGHT = 0.07, 0.02, 0.01
@@ -31,8 +31,7 @@ class RackPlateDemonstrator(PickPlaceDemonstrator):
 
     def place_turn(self, frame: Frame) -> float:
         """Line the plate's faces up with the slots (both are 2-fold symmetric)."""
-        turn = face_yaw(frame.env_state[10:14], 2) - face_yaw(frame.env_state[3:7], 2)
-        return float((turn + np.pi / 2) % np.pi - np.pi / 2)
+        return squaring_turn(frame.env_state[10:14], frame.env_state[3:7], 2)
 
     def place(self, frame: Frame) -> np.ndarray:
         """A slot's centre, the plate resting on the rack's base; a random slot per episode."""
