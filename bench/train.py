@@ -88,6 +88,7 @@ def bench_cache(dataset: Path | None, windows: int) -> dict:
 
     from vtdata import schema
     from vtdata.collect import RecordConfig, record
+    from vtdata.errors import VtdataError
     from vtdata.latents import encode_dataset, find_cache, train_encoders
     from vtwm.latents import load_cache
 
@@ -98,7 +99,7 @@ def bench_cache(dataset: Path | None, windows: int) -> dict:
         train_encoders(dataset, steps=20)
     try:
         folder = find_cache(dataset)
-    except Exception:
+    except VtdataError:  # not encoded yet
         folder = encode_dataset(dataset)
     context, rate = 9, 6.0
     t0 = time.perf_counter()

@@ -19,11 +19,15 @@ logger = logging.getLogger(__name__)
 ENCODERS = "encoders"  # folder in the dataset holding the trained offline encoders
 
 
-def _episodes(root: Path) -> int:
+def _info(root: Path) -> dict:
     info = Path(root) / "meta" / "info.json"
     if not info.is_file():
         raise VtdataError(f"{root} is not a LeRobot dataset (no meta/info.json)")
-    return int(json.loads(info.read_text())["total_episodes"])
+    return json.loads(info.read_text())
+
+
+def _episodes(root: Path) -> int:
+    return int(_info(root)["total_episodes"])
 
 
 def _tactile_keys(videos: dict) -> list[str]:
@@ -105,7 +109,7 @@ def encode_dataset(root: Path, vision: str = "ae", tactile: str = "ae", batch: i
     from vtwm.latents import cache_key, write_cache
 
     scene_enc = _scene_encoder(root, vision)
-    fingers = [k.removeprefix("observation.images.tactile_") for k in _tactile_keys(load_episode(root, 0)[2])]
+    fingers = [k.removeprefix("observation.images.tactile_") for k in _tactile_keys(_info(root)["features"])]
     tactile_enc = {f: _tactile_encoder(root, tactile, f) for f in fingers}
     identities = {"scene": scene_enc.identity, "tactile": next(iter(tactile_enc.values()))[0].identity}  # type: ignore[attr-defined]
     vis, tac, actions = [], [], []
