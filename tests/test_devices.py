@@ -83,7 +83,7 @@ def test_bad_devices_and_scripts_are_named():
     assert KeyScriptDevice(KeyScript.parse("0.5 W")).script.end == 0.5
 
 
-def test_viewer_overlay_places_scene_and_tactile_images_side_by_side():
+def test_viewer_overlay_places_the_scene_and_a_grid_of_tactile_images():
     from teleop.env import Frame
     from vtdata.teleop_session import SessionState
     from vtdata.teleop_viewer import overlay_images, status_text
@@ -94,8 +94,31 @@ def test_viewer_overlay_places_scene_and_tactile_images_side_by_side():
     frame = Frame(0, 0.0, np.zeros((192, 320, 3), np.uint8), tactile, forces, np.zeros(3), np.array([1.0, 0, 0, 0]),
                   0.0, np.zeros(7), np.zeros(16), np.zeros(0), True, np.zeros((4, 3)), [])  # fmt: skip
     pairs = overlay_images(frame, list(tactile))
-    assert [(r.left, r.width, r.height) for r, _ in pairs] == [(0, 320, 192), (320, 80, 60), (400, 80, 60),
-                                                                (480, 80, 60), (560, 80, 60)]  # fmt: skip
-    assert all(img.shape[:2] == (r.height, r.width) for r, img in pairs)
-    text = status_text(frame, SessionState(recording=True, frames=12, episodes=2), list(tactile))
-    assert "REC 12 frames" in text and "episodes 2" in text and "success True" in text and "index:1.5N" in text
+    # (left, bottom, width, height) from the window's bottom-left corner: thumb, index on top
+    assert [(r.left, r.bottom, r.width, r.height) for r, _ in pairs] == [
+        (0, 0, 320, 192), (320, 120, 160, 120), (480, 120, 160, 120), (320, 0, 160, 120), (480, 0, 160, 120)
+    ]  # fmt: skip
+    assert [int(img[0, 0, 0]) for _, img in pairs[1:]] == [0, 1, 2, 3]
+    labels, values = status_text(frame, SessionState(recording=True, frames=12, episodes=2, mark=False), list(tactile))
+    assert labels.splitlines() == ["recording", "episodes", "success", "thumb", "index", "middle", "ring"]
+    assert values.splitlines() == ["REC 12 frames, marked failure", "2", "True", "0.0 N", "1.5 N", "0.0 N", "0.0 N"]
+
+
+def test_shortcut_guard_undoes_the_viewer_toggles_of_the_device_keys_only():
+    from teleop.devices.keyboard import key_name, valid_keys
+    from vtdata.teleop_viewer import ShortcutGuard, viewer_shortcuts
+
+    vis, rnd = viewer_shortcuts()
+    assert vis["H"] == 0 and rnd["W"] == 1  # H: convex hulls, W: wireframe (MuJoCo's own tables)
+    guard = ShortcutGuard(valid_keys())
+    opt, scene = np.zeros(32, np.uint8), np.zeros(12, np.uint8)
+    for key in (ord("W"), ord("H"), ord("W"), "J", 258):  # 258: Tab, the viewer's menus, not a device key
+        name = key_name(key)
+        if name in rnd:
+            scene[rnd[name]] ^= 1  # what the viewer did on that press
+        if name in vis:
+            opt[vis[name]] ^= 1
+        guard.on_key(key)
+    assert guard.undo(opt, scene) == 4
+    assert not opt.any() and not scene.any()
+    assert guard.undo(opt, scene) == 0  # nothing pending

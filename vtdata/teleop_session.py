@@ -53,9 +53,11 @@ def run_session(
     state = SessionState(seed=episode_seed(seed, 0))
     frame = env.reset(state.seed)
     device.reset(frame)
-    resets = 0
+    resets = steps = 0
     instruction = env.task.instruction
+    started = time.perf_counter()
     for _ in range(round(max_seconds / env.config.ctrl_dt)):
+        steps += 1
         t0 = time.perf_counter()
         action = device.act(frame)
         for command in device.commands():
@@ -88,6 +90,15 @@ def run_session(
             time.sleep(max(0.0, env.config.ctrl_dt - (time.perf_counter() - t0)))
     if state.recording:  # the session ended mid-episode: keep what was recorded
         _save(recorder, env, state, frame)
+    wall = time.perf_counter() - started
+    rate = steps * env.config.ctrl_dt / max(wall, 1e-9)
+    logger.info("session: %d steps in %.1f s, %.2fx real time", steps, wall, rate)
+    if realtime and rate < 0.9:
+        logger.warning(
+            "The session ran at %.2fx real time (simulation, rendering and the viewer share this machine's "
+            "cores); the robot moved that much slower than the speeds say.",
+            rate,
+        )
     return state.saved
 
 

@@ -1,27 +1,87 @@
-"""The keyboard session in MuJoCo's passive viewer, with a status overlay."""
+"""The keyboard session in MuJoCo's passive viewer: the scene camera, the four tactile images and a
+status panel drawn over the 3-D view.
+
+MuJoCo's viewer binds nearly every letter to a rendering or visualization toggle (W wireframe,
+S shadows, H convex hulls, ...). :class:`ShortcutGuard` undoes those toggles for the keys the
+teleop device uses, so driving the robot does not change how the scene is drawn; keys the device
+does not use keep their viewer meaning (Tab still shows the viewer's menus).
+"""
 
 from __future__ import annotations
+
+import threading
+from collections.abc import Iterable
 
 import numpy as np
 
 from teleop.devices.base import DeviceError
-from teleop.devices.keyboard import KeyboardDevice
+from teleop.devices.keyboard import KeyboardDevice, key_name, valid_keys
 from teleop.env import Frame, SimEnv
 from vtdata.recorder import EpisodeInfo, Recorder
 from vtdata.teleop_session import SessionState, run_session
 
 
-def status_text(frame: Frame, state: SessionState, fingers: list[str]) -> str:
-    """The overlay: recording or not, episodes saved, the live success predicate, per-finger contact."""
-    contact = " ".join(f"{f}:{frame.tactile_force[3 * k]:.1f}N" for k, f in enumerate(fingers))
-    rec = f"REC {state.frames} frames" if state.recording else "not recording (B starts)"
-    mark = "" if state.mark is None else (" marked success" if state.mark else " marked failure")
-    return f"{rec}{mark} | episodes {state.episodes} | success {frame.success} | {contact}"
+def viewer_shortcuts() -> tuple[dict[str, int], dict[str, int]]:
+    """The viewer's one-key toggles: key name -> index in ``mjvOption.flags`` and in ``mjvScene.flags``."""
+    import mujoco
+
+    def table(strings) -> dict[str, int]:
+        return {s[2].upper(): i for i, s in enumerate(strings) if s[2].strip()}
+
+    return table(mujoco.mjVISSTRING), table(mujoco.mjRNDSTRING)
 
 
-def overlay_images(frame: Frame, fingers: list[str], tactile_step: int = 2) -> list:
-    """(viewport, image) pairs along the window's bottom edge: the scene camera, then the four tactile
-    images at 1/``tactile_step`` size."""
+class ShortcutGuard:
+    """Undoes the viewer's own toggle for each press of a key that the device uses.
+
+    :meth:`on_key` runs in the viewer's thread (its key callback); :meth:`undo` in the session's
+    thread, under the viewer's lock, before each sync.
+
+    Args:
+        keys: Key names the device uses.
+    """
+
+    def __init__(self, keys: Iterable[str]) -> None:
+        vis, rnd = viewer_shortcuts()
+        keys = set(keys)
+        self.vis = {k: i for k, i in vis.items() if k in keys}
+        self.rnd = {k: i for k, i in rnd.items() if k in keys}
+        self._pending: list[str] = []
+        self._lock = threading.Lock()
+
+    def on_key(self, key: int | str) -> None:
+        name = key_name(key)
+        if name in self.vis or name in self.rnd:
+            with self._lock:
+                self._pending.append(name)
+
+    def undo(self, opt_flags: np.ndarray, scene_flags: np.ndarray) -> int:
+        """Flip back the flags toggled since the last call; returns how many presses were undone."""
+        with self._lock:
+            names, self._pending = self._pending, []
+        for name in names:
+            if name in self.vis:
+                opt_flags[self.vis[name]] = 1 - opt_flags[self.vis[name]]
+            if name in self.rnd:
+                scene_flags[self.rnd[name]] = 1 - scene_flags[self.rnd[name]]
+        return len(names)
+
+
+def status_text(frame: Frame, state: SessionState, fingers: list[str]) -> tuple[str, str]:
+    """The status panel's two columns (labels, values): recording or not, episodes saved, the live
+    success predicate, per-finger normal force."""
+    rec = f"REC {state.frames} frames" if state.recording else "off (B starts)"
+    if state.mark is not None:
+        rec += ", marked " + ("success" if state.mark else "failure")
+    labels = ["recording", "episodes", "success", *fingers]
+    values = [rec, str(state.episodes), str(bool(frame.success))]
+    values += [f"{abs(frame.tactile_force[3 * k]):.1f} N" for k in range(len(fingers))]
+    return "\n".join(labels), "\n".join(values)
+
+
+def overlay_images(frame: Frame, fingers: list[str], tactile_step: int = 1) -> list:
+    """(viewport, image) pairs along the window's bottom edge: the scene camera, then the tactile
+    images in a 2-column grid to its right (first two fingers on top), at 1/``tactile_step`` size."""
     import mujoco
 
     out, left = [], 0
@@ -29,41 +89,85 @@ def overlay_images(frame: Frame, fingers: list[str], tactile_step: int = 2) -> l
         h, w = frame.scene.shape[:2]
         out.append((mujoco.MjrRect(0, 0, w, h), frame.scene))
         left = w
-    for finger in fingers:
-        image = frame.tactile.get(finger)
-        if image is None:
-            continue
+    images = [frame.tactile[f] for f in fingers if frame.tactile.get(f) is not None]
+    rows = (len(images) + 1) // 2
+    for k, image in enumerate(images):
         small = np.ascontiguousarray(image[::tactile_step, ::tactile_step])
-        out.append((mujoco.MjrRect(left, 0, small.shape[1], small.shape[0]), small))
-        left += small.shape[1]
+        h, w = small.shape[:2]
+        row, col = divmod(k, 2)
+        out.append((mujoco.MjrRect(left + col * w, (rows - 1 - row) * h, w, h), small))
     return out
+
+
+class TeleopViewer:
+    """MuJoCo's passive viewer around a session: keys go to the device, each step redraws.
+
+    Args:
+        env: The simulation (its model and data are shown).
+        device: Receives the viewer's key presses.
+        show_menus: Start with the viewer's side menus shown (Tab toggles them).
+        fast: Draw without shadows and reflections (with software OpenGL they cost more than the
+            simulation; the menus turn them back on).
+    """
+
+    def __init__(self, env: SimEnv, device: KeyboardDevice, show_menus: bool = False, fast: bool = True) -> None:
+        import mujoco.viewer
+
+        self.env, self.device = env, device
+        self.guard = ShortcutGuard(valid_keys())
+
+        def on_key(key: int) -> None:
+            self.guard.on_key(key)
+            device.press(key)
+
+        before = set(threading.enumerate())
+        try:
+            self.handle = mujoco.viewer.launch_passive(
+                env.model, env.data, key_callback=on_key, show_left_ui=show_menus, show_right_ui=show_menus
+            )
+        except Exception as exc:  # no display, no GL context
+            raise DeviceError(
+                f"Could not open the MuJoCo viewer ({type(exc).__name__}: {exc}); the keyboard device needs a "
+                "display. Headless, use --device keyscript:FILE"
+            ) from exc
+        self._threads = [t for t in threading.enumerate() if t not in before]  # the viewer's window thread
+        with self.handle.lock():  # start looking at the workspace from the front left (the mouse moves it)
+            cam = self.handle.cam
+            cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = env.config.camera_target, 1.5, 225.0, -28.0
+        if fast:
+            import mujoco
+
+            with self.handle.lock():  # the scene's flags reach the viewer's through user_scn
+                for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
+                    self.handle.user_scn.flags[flag] = 0
+
+    def on_step(self, frame: Frame, state: SessionState) -> bool:
+        """Redraw; False once the window is closed."""
+        handle = self.handle
+        if not handle.is_running():
+            return False
+        handle.set_texts((None, None, *status_text(frame, state, self.env.fingers)))
+        handle.set_images(overlay_images(frame, self.env.fingers))
+        # Key events are handled under the viewer's lock, so inside it the presses seen so far are
+        # exactly the toggles that sync() has just copied into user_scn; undoing them there is exact.
+        with handle.lock():
+            handle.sync()
+            self.guard.undo(handle.opt.flags, handle.user_scn.flags)
+        return True
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Close the window and wait for its thread (exiting while it tears down GL can crash)."""
+        self.handle.close()
+        for thread in self._threads:
+            thread.join(timeout)
 
 
 def run_with_viewer(
     env: SimEnv, device: KeyboardDevice, recorder: Recorder, seed: int, max_seconds: float
 ) -> list[EpisodeInfo]:
     """Open the viewer (keys go to ``device``) and run the session at real time until it closes."""
-    import mujoco.viewer
-
+    viewer = TeleopViewer(env, device)
     try:
-        viewer = mujoco.viewer.launch_passive(env.model, env.data, key_callback=device.press)
-    except Exception as exc:  # no display, no GL context
-        raise DeviceError(
-            f"Could not open the MuJoCo viewer ({type(exc).__name__}: {exc}); the keyboard device needs a display. "
-            "Headless, use --device keyscript:FILE"
-        ) from exc
-
-    def on_step(frame: Frame, state: SessionState) -> bool:
-        if not viewer.is_running():
-            return False
-        if hasattr(viewer, "set_texts"):
-            viewer.set_texts((None, None, "vtdata teleop", status_text(frame, state, env.fingers)))
-        if hasattr(viewer, "set_images"):
-            viewer.set_images(overlay_images(frame, env.fingers))
-        viewer.sync()
-        return True
-
-    try:
-        return run_session(env, device, recorder, seed, max_seconds, realtime=True, on_step=on_step)
+        return run_session(env, device, recorder, seed, max_seconds, realtime=True, on_step=viewer.on_step)
     finally:
         viewer.close()
