@@ -122,3 +122,116 @@ def test_shortcut_guard_undoes_the_viewer_toggles_of_the_device_keys_only():
     assert guard.undo(opt, scene) == 4
     assert not opt.any() and not scene.any()
     assert guard.undo(opt, scene) == 0  # nothing pending
+
+
+def rest_frame():
+    from teleop.env import Frame
+
+    return Frame(0, 0.0, None, {}, np.zeros(12), np.zeros(3), np.array([1.0, 0, 0, 0]), 0.0,
+                 np.zeros(7), np.zeros(16), np.zeros(0), False, np.zeros((4, 3)), [])  # fmt: skip
+
+
+class FakeSpaceMouse:
+    """The slice of ``pyspacemouse`` the device uses: open / read / close."""
+
+    def __init__(self, found: bool = True) -> None:
+        from types import SimpleNamespace
+
+        self.found, self.closed = found, False
+        self.state = SimpleNamespace(x=0.0, y=0.0, z=0.0, roll=0.0, pitch=0.0, yaw=0.0, buttons=[0, 0])
+
+    def open(self) -> bool:
+        return self.found
+
+    def read(self):
+        return self.state
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_spacemouse_cap_and_buttons_map_to_wrist_hand_and_recording(monkeypatch):
+    import sys
+
+    from teleop.devices.base import DeviceNotFound
+    from teleop.devices.spacemouse import SpaceMouseDevice
+
+    monkeypatch.setitem(sys.modules, "pyspacemouse", FakeSpaceMouse(found=False))
+    with pytest.raises(DeviceNotFound, match="No SpaceMouse found"):
+        SpaceMouseDevice()
+    fake = FakeSpaceMouse()
+    monkeypatch.setitem(sys.modules, "pyspacemouse", fake)
+    dev, frame, cfg = SpaceMouseDevice(), rest_frame(), TwistConfig()
+    dev.reset(frame)
+    fake.state.y, fake.state.z, fake.state.x = 1.0, 0.5, 0.02  # cap pushed away and half lifted; x in the deadzone
+    a = dev.act(frame)
+    np.testing.assert_allclose(a.dpos, [cfg.linear_speed * cfg.ctrl_dt, 0, 0.5 * cfg.linear_speed * cfg.ctrl_dt])
+    np.testing.assert_allclose(a.dquat, [1, 0, 0, 0])
+    fake.state.y = fake.state.z = fake.state.x = 0.0
+    fake.state.yaw = -1.0  # twisted clockwise seen from above: yaw +
+    assert dev.act(frame).dquat[3] == pytest.approx(np.sin(cfg.angular_speed * cfg.ctrl_dt / 2))
+    fake.state.yaw, fake.state.buttons = 0.0, [1, 0]  # left button held: the hand closes
+    hands = [dev.act(frame).hand for _ in range(3)]
+    np.testing.assert_allclose(hands, cfg.hand_speed * cfg.ctrl_dt * np.arange(1, 4))
+    fake.state.buttons = [1, 1]  # both: one toggle per press, however long held
+    for _ in range(4):
+        dev.act(frame)
+    assert dev.commands() == ["toggle_record"]
+    fake.state.buttons = [0, 1]  # right: opens
+    assert dev.act(frame).hand < hands[-1]
+    dev.close()
+    assert fake.closed
+
+
+class FakePygame:
+    """The slice of ``pygame`` the gamepad device uses, with one pad whose axes and buttons a test sets."""
+
+    def __init__(self, pads: int = 1) -> None:
+        from types import SimpleNamespace
+
+        self.axes, self.buttons = [0.0, 0.0, -1.0, 0.0, 0.0, -1.0], [0] * 11  # triggers rest at -1
+        pad = SimpleNamespace(
+            init=lambda: None,
+            get_numaxes=lambda: len(self.axes),
+            get_axis=lambda i: self.axes[i],
+            get_numbuttons=lambda: len(self.buttons),
+            get_button=lambda i: self.buttons[i],
+        )
+        self.joystick = SimpleNamespace(init=lambda: None, quit=lambda: None, get_count=lambda: pads,
+                                        Joystick=lambda i: pad)  # fmt: skip
+        self.display = SimpleNamespace(init=lambda: None)
+        self.event = SimpleNamespace(pump=lambda: None)
+
+
+def test_gamepad_sticks_triggers_and_buttons_map_to_actions(monkeypatch):
+    import sys
+
+    from teleop.devices.base import DeviceNotFound
+    from teleop.devices.gamepad import BUTTON_A, BUTTON_BACK, BUTTON_RB, BUTTON_START, GamepadDevice
+
+    monkeypatch.setitem(sys.modules, "pygame", FakePygame(pads=0))
+    with pytest.raises(DeviceNotFound, match="No gamepad found"):
+        GamepadDevice()
+    fake = FakePygame()
+    monkeypatch.setitem(sys.modules, "pygame", fake)
+    dev, frame, cfg = GamepadDevice(), rest_frame(), TwistConfig()
+    dev.reset(frame)
+    step = cfg.linear_speed * cfg.ctrl_dt
+    a = dev.act(frame)  # at rest (triggers at -1): no motion
+    np.testing.assert_allclose(a.dpos, 0.0)
+    np.testing.assert_allclose(a.dquat, [1, 0, 0, 0])
+    fake.axes[1], fake.axes[0] = -1.0, 0.05  # left stick up; a drift inside the deadzone
+    np.testing.assert_allclose(dev.act(frame).dpos, [step, 0, 0])
+    fake.axes[1], fake.axes[5] = 0.0, 1.0  # right trigger fully in: up
+    np.testing.assert_allclose(dev.act(frame).dpos, [0, 0, step])
+    fake.axes[5] = -1.0
+    fake.buttons[BUTTON_RB] = 1  # right bumper: roll +
+    assert dev.act(frame).dquat[1] == pytest.approx(np.sin(cfg.angular_speed * cfg.ctrl_dt / 2))
+    fake.buttons[BUTTON_RB], fake.buttons[BUTTON_A] = 0, 1  # A held: closes the hand
+    assert dev.act(frame).hand == pytest.approx(cfg.hand_speed * cfg.ctrl_dt)
+    fake.buttons[BUTTON_A], fake.buttons[BUTTON_START] = 0, 1
+    for _ in range(3):
+        dev.act(frame)
+    assert dev.commands() == ["toggle_record"]  # once per press
+    fake.buttons[BUTTON_BACK] = 1
+    assert dev.act(frame) is None and dev.commands() == ["quit"]
