@@ -97,6 +97,9 @@ def test_cached_rollout_equals_the_exact_one_within_the_context(use_tactile):
     cfg = preset("tiny", context=6, use_tactile=use_tactile)
     torch.manual_seed(0)
     model = WorldModel(cfg).eval()
+    with torch.no_grad():  # trained-size weights: with the init's 0.02, attention is nearly uniform and hides errors
+        for p in model.parameters():
+            p.normal_(0.0, 0.3)
     vision, _, tactile = _inputs(cfg, b=1, t=2)
     tac = tactile[0] if use_tactile else None
     actions = torch.randn(3, 2 - 1 + 5, cfg.action_chunk, cfg.action_dim)  # 2 + 5 - 1 = 6 frames: fits
@@ -118,6 +121,27 @@ def test_cached_rollout_equals_the_exact_one_within_the_context(use_tactile):
     torch.testing.assert_close(pv[:, 1:], fast[0], atol=1e-5, rtol=1e-4)
     if use_tactile:
         torch.testing.assert_close(pt[:, 1:], fast[1], atol=1e-5, rtol=1e-4)
+
+
+def test_one_step_attention_over_its_ring_buffer_equals_windowed_causal_attention():
+    from vtwm.attention import Attention
+
+    torch.manual_seed(0)
+    att = Attention(16, 2, 0.0).eval()
+    x = torch.randn(5, 12, 16)  # (N, T, W)
+    keep = 4
+    lag = torch.arange(12)[:, None] - torch.arange(12)[None]
+    with torch.no_grad():
+        full = att(x, mask=(lag >= 0) & (lag < keep))  # each position sees the last `keep`, itself included
+        projections = att.step_projections(12)  # RoPE and the score scale folded into the projection
+        cache, steps = None, []
+        for t in range(12):
+            y, cache = att.step(x[:, t : t + 1], cache, t, keep, projections)
+            steps.append(y)
+        assert cache[0].shape == (keep, 5, 2, 8)  # (L, N, H, Dh): the ring buffer never grows
+        torch.testing.assert_close(torch.cat(steps, dim=1), full, atol=1e-5, rtol=1e-4)
+        y, _ = att.step(x[:, :1], None, 0, keep)  # projections computed on demand
+        torch.testing.assert_close(y, full[:, :1], atol=1e-5, rtol=1e-4)
 
 
 def test_learning_rate_warms_up_then_decays_to_the_floor():

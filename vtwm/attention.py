@@ -46,7 +46,7 @@ def rope(x: torch.Tensor, offset: int = 0, heads_last: bool = False) -> torch.Te
     return x * cos + torch.cat([-x2, x1], dim=-1) * sin
 
 
-Cache = tuple[torch.Tensor, torch.Tensor] | None  # one temporal attention's keys and values (N, H, L, Dh)
+Cache = tuple[torch.Tensor, torch.Tensor] | None  # one temporal attention's keys and values (L, N, H, Dh)
 
 
 class Attention(nn.Module):
@@ -83,24 +83,55 @@ class Attention(nn.Module):
         k, v = self.kv(ctx).view(*ctx.shape[:2], 2, self.heads, -1).unbind(2)  # (N, M, H, Dh) each
         return rope(k, heads_last=True).transpose(1, 2), v.transpose(1, 2)
 
+    def step_projections(self, positions: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Weights and biases ``(positions, 3W, W)``, ``(positions, 3W)`` of the query/key/value projection
+        at each position, with RoPE (a fixed rotation per position) and the 1/sqrt(Dh) score scale folded
+        in: what :meth:`step` applies in one matmul."""
+        width = self.q.in_features
+        dh = width // self.heads
+        eye = torch.eye(dh, device=self.q.weight.device, dtype=self.q.weight.dtype)
+        # row i of rot[p]: basis vector i rotated at position p, so that rope(x) at p == x @ rot[p]
+        rot = rope(eye[:, None].expand(dh, positions, dh)).transpose(0, 1)  # (P, Dh, Dh)
+        block = torch.block_diag(*[torch.ones(dh, dh)] * self.heads).to(eye)  # (W, W) pattern of the heads
+        rot_w = rot.repeat(1, self.heads, self.heads) * block  # (P, W, W) block-diagonal
+        wq, bq = self.q.weight * dh**-0.5, self.q.bias * dh**-0.5  # (W, W), (W,)
+        wk, wv = self.kv.weight[:width], self.kv.weight[width:]
+        bk, bv = self.kv.bias[:width], self.kv.bias[width:]
+        # y = x W^T + b, then y @ R  ==  x (R^T W)^T + b R
+        weight = torch.cat([rot_w.transpose(1, 2) @ wq, rot_w.transpose(1, 2) @ wk, wv.expand(positions, -1, -1)], 1)
+        bias = torch.cat([bq @ rot_w, bk @ rot_w, bv.expand(positions, -1)], dim=1)
+        return weight, bias
+
     def step(
-        self, x: torch.Tensor, cache: tuple[torch.Tensor, torch.Tensor] | None, offset: int, keep: int
+        self,
+        x: torch.Tensor,
+        cache: tuple[torch.Tensor, torch.Tensor] | None,
+        offset: int,
+        keep: int,
+        projections: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
         """Causal self-attention of one new position ``x (N, 1, W)`` at ``offset`` over the cached keys and
-        values of earlier positions (RoPE scores depend on offsets only); keeps the last ``keep``."""
+        values of earlier positions (RoPE scores depend on offsets only); keeps the last ``keep``.
+
+        The cache is a ring buffer ``(keep, N, H, Dh)`` of keys and values, position-major so that each
+        write is one contiguous slice and the scores of the single query are a broadcast product (at
+        these sizes, cheaper than batched matmuls of one row). ``projections`` are
+        :meth:`step_projections` covering ``offset`` (computed here when None).
+        """
         n, _, width = x.shape
-        q = rope(self.q(x).view(n, 1, self.heads, -1).transpose(1, 2), offset)  # (N, H, 1, Dh)
-        k, v = self.kv(x).view(n, 1, 2, self.heads, -1).permute(2, 0, 3, 1, 4)
-        if cache is None:  # a ring buffer of `keep` positions: attention does not care about key order
-            cache = (k.new_zeros(n, self.heads, keep, k.shape[-1]), v.new_zeros(n, self.heads, keep, v.shape[-1]))
+        if projections is None or projections[0].shape[0] <= offset:
+            projections = self.step_projections(offset + 1)
+        qkv = F.linear(x[:, 0], projections[0][offset], projections[1][offset])  # (N, 3W), RoPE'd and scaled
+        q, k, v = qkv.view(n, 3, self.heads, -1).unbind(1)  # (N, H, Dh) each
+        if cache is None:  # attention does not care about key order
+            cache = (k.new_zeros(keep, *k.shape), v.new_zeros(keep, *v.shape))
         slot = offset % keep
-        cache[0][:, :, slot : slot + 1] = rope(k, offset)
-        cache[1][:, :, slot : slot + 1] = v
+        cache[0][slot], cache[1][slot] = k, v
         valid = min(offset + 1, keep)
-        keys, values = cache[0][:, :, :valid], cache[1][:, :, :valid]  # (N, H, L, Dh)
-        weights = torch.softmax((q @ keys.transpose(-1, -2)) * q.shape[-1] ** -0.5, dim=-1)  # (N, H, 1, L)
-        y = weights @ values  # (N, H, 1, Dh)
-        return self.out(y.transpose(1, 2).reshape(n, 1, width)), cache
+        scores = (cache[0][:valid] * q).sum(-1)  # (L, N, H)
+        weights = torch.softmax(scores, dim=0)
+        y = (weights[..., None] * cache[1][:valid]).sum(0)  # (N, H, Dh)
+        return self.out(y.reshape(n, 1, width)), cache
 
 
 class MLP(nn.Module):
@@ -134,9 +165,12 @@ class SpaceTime(nn.Module):
             mask = (lag >= 0) & (lag < window)  # (T, T)
         return x + self.temporal(xt, causal=True, mask=mask).view(b, s, t, w).transpose(1, 2)
 
-    def step(self, x: torch.Tensor, cache: Cache, offset: int, keep: int) -> tuple[torch.Tensor, Cache]:
-        """One new timestep ``x (B, 1, S, W)``, attending in time to the cached earlier ones."""
+    def step(
+        self, x: torch.Tensor, cache: Cache, offset: int, keep: int, projections: tuple | None = None
+    ) -> tuple[torch.Tensor, Cache]:
+        """One new timestep ``x (B, 1, S, W)``, attending in time to the cached earlier ones
+        (``projections``: the temporal attention's :meth:`Attention.step_projections`)."""
         b, _, s, w = x.shape
         x = x + self.spatial(self.norm_s(x).reshape(b, s, w)).view(b, 1, s, w)
-        y, cache = self.temporal.step(self.norm_t(x).reshape(b * s, 1, w), cache, offset, keep)  # (B*S, 1, W)
+        y, cache = self.temporal.step(self.norm_t(x).reshape(b * s, 1, w), cache, offset, keep, projections)
         return x + y.view(b, 1, s, w), cache

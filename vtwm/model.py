@@ -136,12 +136,18 @@ class Block(nn.Module):
         return self.cross.keys_values(self.norm_a(a).reshape(b * t, n, w))
 
     def step(
-        self, x: torch.Tensor, memory: tuple[torch.Tensor, torch.Tensor], cache: Cache, offset: int, keep: int
+        self,
+        x: torch.Tensor,
+        memory: tuple[torch.Tensor, torch.Tensor],
+        cache: Cache,
+        offset: int,
+        keep: int,
+        projections: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, Cache]:
         """The vision-touch stream for one new timestep ``x (B, 1, S, W)`` at ``offset``, given the
         keys and values of this layer's action tokens for it (:meth:`action_memory`) and the cached
-        earlier timesteps."""
-        x, cache = self.state_st.step(x, cache, offset, keep)
+        earlier timesteps (``projections``: see :meth:`SpaceTime.step`)."""
+        x, cache = self.state_st.step(x, cache, offset, keep, projections)
         return self.fuse(x, memory), cache
 
 
@@ -225,7 +231,7 @@ class WorldModel(nn.Module):
         tactile_next = self.tactile_out(x[:, :, sv:]) if self.config.use_tactile else None
         return vision_next, tactile_next
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def rollout(
         self, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None = None, cached: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -283,13 +289,15 @@ class WorldModel(nn.Module):
             keys, values = block.action_memory(a)  # (K*T, H, A, Dh): every step's, in one call
             per_layer.append((keys.unflatten(0, (k_total, -1)), values.unflatten(0, (k_total, -1))))
         caches: list[Cache] = [None] * len(self.blocks)
+        steps = c - 1 + horizon
+        projections = [block.state_st.temporal.step_projections(steps) for block in self.blocks]
         out_v, out_t = [], []
         v, t = vis[:, :1], tac[:, :1] if tac is not None else None
-        for n in range(c - 1 + horizon):
+        for n in range(steps):
             x = self._embed_state(v, t)  # (K, 1, S, W)
             for i, block in enumerate(self.blocks):
                 memory = (per_layer[i][0][:, n], per_layer[i][1][:, n])  # (K, H, A, Dh)
-                x, caches[i] = block.step(x, memory, caches[i], n, window)
+                x, caches[i] = block.step(x, memory, caches[i], n, window, projections[i])
             pv, pt = self._heads(x)
             if n + 1 < c:  # still in the context: the next input is the true frame
                 v, t = vis[:, n + 1 : n + 2], tac[:, n + 1 : n + 2] if tac is not None else None
