@@ -233,3 +233,72 @@ def test_goal_images_from_a_dataset_are_its_successful_last_frames(runs):
         np.testing.assert_array_equal(goals[0], videos[schema.SCENE_KEY][len(table["frame_index"]) - 1])
     with pytest.raises(VtdataError, match="recorded for task 'push', not 'wipe_cloth'"):
         dataset_goals(runs["data"], "wipe_cloth")
+
+
+def test_a_multi_task_plan_report_has_a_row_per_task_and_model():
+    from vtdata.eval.report import plan_markdown, plan_plot, plan_report, tasks_plan_report
+
+    def model(successes: int, tactile: bool) -> dict:
+        rows = [{"success": k < successes} for k in range(4)]
+        return {"use_tactile": tactile, "successes": successes, "success_rate": successes / 4, "per_trial": rows,
+                "plan_time_s": 2.0, "plan_time_per_plan_s": 1.0}  # fmt: skip
+
+    reports = {t: plan_report(t, 4, False, {"vt": model(k + 1, True), "v": model(k, False)})
+               for k, t in enumerate(("push", "wipe_cloth"))}  # fmt: skip
+    report = tasks_plan_report(reports)
+    assert report["task"] == ["push", "wipe_cloth"] and report["trials"] == 4
+    assert report["success_rate"] == {"push": {"vt": 0.25, "v": 0.0}, "wipe_cloth": {"vt": 0.5, "v": 0.25}}
+    assert report["ci95"]["wipe_cloth"]["vt"] == list(wilson_interval(2, 4))
+    md = plan_markdown(report)
+    assert "| wipe_cloth | v | vision only | 1/4 |" in md and md.count("\n| ") == 5  # header + 4 rows
+    labels, values, *_ = plan_plot(report)
+    assert labels == ["push/vt", "push/v", "wipe_c/vt", "wipe_c/v"] and values == [0.25, 0.0, 0.5, 0.25]
+    assert plan_plot(reports["push"])[0] == ["vt", "v"]  # one task: bars named by model only
+
+
+@pytest.mark.slow
+def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_held_out_one(tmp_path, capsys):
+    root = tmp_path
+    data = {t: root / t for t in ("push", "press_button")}
+    for k, (task, path) in enumerate(data.items()):
+        record(RecordConfig(task=task, episodes=3, out=path, seed=k, failure_rate=0.0, max_seconds=3.0), progress=False)
+    assert cli_main(["train-encoder", *map(str, data.values()), "--steps", "20"]) == 0
+    scene = [(p / "encoders" / "scene.pt").read_bytes() for p in data.values()]
+    assert scene[0] == scene[1]  # one encoder for both, saved into each
+    for path in data.values():
+        assert cli_main(["encode", str(path)]) == 0
+    for name, extra in (("vt", []), ("v", ["--no-tactile"])):
+        argv = ["train-wm", "--dataset", *map(str, data.values()), "--out", str(root / name), "--steps", "6"]
+        assert cli_main([*argv, "--batch-size", "2", "--val-fraction", "0.34", *extra]) == 0
+    ckpt = torch.load(root / "vt" / "ckpt.pt", weights_only=False)
+    assert ckpt["meta"]["datasets"] == [str(p.resolve()) for p in data.values()]
+
+    out = root / "plan.json"
+    small = ["--trials", "1", "--attempts", "1", "--population", "6", "--iterations", "1", "--horizon", "2"]
+    argv = ["eval-plan", "--task", "push", "press_button", "rack_plate", "--checkpoint", str(root / "vt" / "ckpt.pt")]
+    assert cli_main([*argv, "--out", str(out), *small]) == 0
+    report = json.loads(out.read_text())
+    assert report["task"] == ["push", "press_button", "rack_plate"] and set(report["success_rate"]) == set(
+        report["task"]
+    )
+    per_task = report["per_task"]
+    assert [per_task[t]["models"]["vt"]["trained_on_task"] for t in report["task"]] == [True, True, False]
+    assert per_task["press_button"]["models"]["vt"]["dataset"] == str(data["press_button"].resolve())
+    assert "| rack_plate | vt | touch |" in out.with_suffix(".md").read_text()
+
+    out = root / "rollouts.json"
+    argv = ["eval-rollouts", "--checkpoint", str(root / "vt" / "ckpt.pt"), str(root / "v" / "ckpt.pt")]
+    assert cli_main([*argv, "--out", str(out), "--horizon", "3", "--context", "1"]) == 0
+    report = json.loads(out.read_text())
+    assert report["task"] == ["push", "press_button"] and set(report["t_test"]) == {"push", "press_button"}
+    for task, one in report["per_task"].items():
+        assert one["task"] == task and one["dataset"] == str(data[task].resolve())
+        assert len(one["episodes"]) == 1  # each dataset's held-out episode, scored with its own objects
+        assert sum(one[m]["vt"]["n"] for m in ("object_permanence", "causal_compliance")) > 0
+
+    assert cli_main(["train-encoder", str(data["press_button"]), "--steps", "5"]) == 0  # now they differ
+    assert cli_main(["encode", str(data["press_button"])]) == 0
+    capsys.readouterr()
+    argv = ["train-wm", "--dataset", *map(str, data.values()), "--out", str(root / "mixed"), "--steps", "1"]
+    assert cli_main(argv) == 2
+    assert "different encoders" in capsys.readouterr().err

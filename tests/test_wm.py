@@ -308,3 +308,23 @@ def _latent_spread(ae, frames):
     with torch.no_grad():
         z = ae.encode(frames[0, :, 0])  # (T, S, D)
     return z.std(0).mean()
+
+
+def test_concatenated_datasets_keep_their_episodes_apart_and_need_one_encoder():
+    def part(n: int, identity: str, length: int = 4) -> LatentEpisodes:
+        return LatentEpisodes(
+            vision=[np.full((length, 2, 3), float(i), np.float32) for i in range(n)],
+            actions=[np.zeros((length, 5, 8), np.float32)] * n,
+            identity=identity,
+            groups=[i // 2 for i in range(n)],  # two 6 Hz phases per recorded episode
+            frames=[np.arange(length) + 10 * i for i in range(n)],
+        )
+
+    both = LatentEpisodes.concat([part(4, "enc"), part(6, "enc")])
+    assert len(both) == 10 and both.sources == [0] * 4 + [1] * 6
+    assert both.groups == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]  # the second dataset's episodes are new groups
+    assert both.of_source(list(range(10)), 1) == list(range(4, 10))
+    train, val = both.split(0.4, seed=0)
+    assert {both.groups[e] for e in train}.isdisjoint({both.groups[e] for e in val})  # an episode stays whole
+    with pytest.raises(ConfigError, match=r"different encoders.*train-encoder DIR1 DIR2"):
+        LatentEpisodes.concat([part(2, "enc"), part(2, "other")])

@@ -39,25 +39,36 @@ def _fingers(root: Path) -> list[str]:
     return [k.removeprefix("observation.images.tactile_") for k in _tactile_keys(_info(root)["features"])]
 
 
-def train_encoders(root: Path, steps: int = 1500, every: int = 3, seed: int = 0) -> dict[str, Path]:
-    """Train a scene and a tactile autoencoder on every ``every``-th frame of the dataset."""
+def train_encoders(root: Path | list[Path], steps: int = 1500, every: int = 3, seed: int = 0) -> dict[str, list[Path]]:
+    """Train a scene and a tactile autoencoder on every ``every``-th frame of the dataset(s).
+
+    With several datasets (the tasks of one multi-task model), one pair is trained on the frames of
+    all and saved into each dataset's ``encoders/``, so their latent caches share one identity.
+    Returns each encoder's saved files.
+    """
+    import shutil
+
     from vtwm.encoders import ConvAEConfig, ConvAutoencoder, train_autoencoder
 
+    roots = [Path(r) for r in (root if isinstance(root, list) else [root])]
     scene, tactile = [], []
-    for e in tqdm(range(_episodes(root)), desc="read frames", leave=False):
-        _, _, videos = load_episode(root, e)
-        scene += videos[schema.SCENE_KEY][::every]
-        for key in _tactile_keys(videos):
-            tactile += videos[key][::every]
-    out = Path(root) / ENCODERS
-    out.mkdir(exist_ok=True)
-    paths = {}
+    for r in roots:
+        for e in tqdm(range(_episodes(r)), desc=f"read frames of {r.name}", leave=False):
+            _, _, videos = load_episode(r, e)
+            scene += videos[schema.SCENE_KEY][::every]
+            for key in _tactile_keys(videos):
+                tactile += videos[key][::every]
+    paths: dict[str, list[Path]] = {}
     for name, frames, hw in (("scene", scene, (64, 96)), ("tactile", tactile, (48, 64))):
         ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
         history = train_autoencoder(ae, np.stack(frames), steps=steps, seed=seed)
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
-        paths[name] = out / f"{name}.pt"
-        ae.save(paths[name])
+        paths[name] = [r / ENCODERS / f"{name}.pt" for r in roots]
+        paths[name][0].parent.mkdir(exist_ok=True)
+        ae.save(paths[name][0])
+        for path in paths[name][1:]:
+            path.parent.mkdir(exist_ok=True)
+            shutil.copyfile(paths[name][0], path)
     return paths
 
 
@@ -175,6 +186,30 @@ def scene_decoder(root: Path, purpose: str) -> object:
     if not hasattr(decoder, "decode"):
         raise VtdataError(f"the vision encoder {spec} has no decoder; {purpose} needs decoded frames")
     return decoder
+
+
+def load_caches(roots: list[Path], **options: bool) -> object:
+    """The current latent caches of ``roots`` as one :class:`vtwm.data.LatentEpisodes` (a multi-task
+    training set; ``sources`` index ``roots``). ``options`` go to :func:`vtwm.latents.load_cache`."""
+    from vtwm.data import LatentEpisodes
+    from vtwm.latents import load_cache
+    from vtwm.model import ConfigError
+
+    parts = [load_cache(find_cache(r), **options) for r in roots]
+    if len(parts) == 1:
+        return parts[0]
+    try:
+        return LatentEpisodes.concat(parts)
+    except ConfigError as exc:
+        raise VtdataError(f"{', '.join(str(r) for r in roots)}: {exc}") from exc
+
+
+def dataset_task(root: Path) -> str | None:
+    """The task a dataset was recorded for (None when it has no recording description)."""
+    from vtdata.recorder import RECORDING_FILE
+
+    path = Path(root) / RECORDING_FILE
+    return json.loads(path.read_text()).get("task") if path.is_file() else None
 
 
 def find_cache(root: Path) -> Path:

@@ -25,6 +25,8 @@ class LatentEpisodes:
             fine-tuning it (empty otherwise).
         frames: Per episode ``(T,)``: the cache row (recorded frame, all episodes back to back) of
             each step, to line steps up with recorded ground truth (empty when not from a cache).
+        sources: Per entry, which of the concatenated datasets it comes from (see :meth:`concat`;
+            empty: all from one); ``frames`` index that dataset's rows.
     """
 
     vision: list[np.ndarray]
@@ -34,9 +36,43 @@ class LatentEpisodes:
     groups: list[int] = field(default_factory=list)
     tactile_frames: list[np.ndarray] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
+    sources: list[int] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.vision)
+
+    @classmethod
+    def concat(cls, parts: list[LatentEpisodes]) -> LatentEpisodes:
+        """Several datasets' episodes as one (a multi-task training set). They must come from the same
+        encoders; groups stay apart, and ``sources`` records each entry's part."""
+        if not parts:
+            raise ConfigError("concat needs at least one set of episodes")
+        identities = sorted({p.identity for p in parts})
+        if len(identities) > 1:
+            raise ConfigError(
+                f"the datasets were encoded by different encoders ({len(identities)} identities: "
+                + "; ".join(identities)
+                + "); train one set on all of them (`vtdata train-encoder DIR1 DIR2 ...`) and encode each with it"
+            )
+        if len({bool(p.tactile) for p in parts}) > 1 or len({bool(p.tactile_frames) for p in parts}) > 1:
+            raise ConfigError("the datasets' caches differ in what they hold (tactile latents or frames)")
+        out = cls([], [], [], identity=parts[0].identity)
+        offset = 0
+        for i, part in enumerate(parts):
+            groups = part.groups if part.groups else list(range(len(part)))
+            out.vision += part.vision
+            out.actions += part.actions
+            out.tactile += part.tactile
+            out.tactile_frames += part.tactile_frames
+            out.frames += part.frames
+            out.groups += [g + offset for g in groups]
+            out.sources += [i] * len(part)
+            offset += max(groups, default=-1) + 1
+        return out
+
+    def of_source(self, entries: list[int], source: int) -> list[int]:
+        """Those of ``entries`` that come from part ``source``."""
+        return [e for e in entries if (self.sources[e] if self.sources else 0) == source]
 
     def split(self, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
         """Train and validation entry indices, split by recorded episode (validation gets at least one

@@ -231,7 +231,7 @@ class WorldModel(nn.Module):
         tactile_next = self.tactile_out(x[:, :, sv:]) if self.config.use_tactile else None
         return vision_next, tactile_next
 
-    @torch.inference_mode()
+    @torch.no_grad()  # not inference_mode: the cached RoPE tables it creates are reused by training
     def rollout(
         self, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None = None, cached: bool = False
     ) -> tuple[torch.Tensor, torch.Tensor | None]:

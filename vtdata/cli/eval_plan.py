@@ -13,16 +13,25 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
         description="For each checkpoint, plan by CEM in the model's imagination towards a goal image and execute "
         "the plan in the simulator, over seeded initial states; writes OUT (JSON), OUT.md and OUT.png.",
     )
-    parser.add_argument("--task", required=True, help="task name (see `vtdata tasks`)")
+    parser.add_argument(
+        "--task", nargs="+", required=True, help="task name(s) (see `vtdata tasks`); several give one table"
+    )
     parser.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one or more RUN/ckpt.pt")
     parser.add_argument("--out", type=Path, default=Path("report.json"), help="report file (default report.json)")
-    parser.add_argument("--dataset", type=Path, help="the training dataset (default: the one the checkpoint names)")
+    parser.add_argument(
+        "--dataset", type=Path, nargs="+", help="the training dataset(s) (default: those the checkpoint names)"
+    )
     parser.add_argument("--trials", type=int, default=10, help="initial states (default 10)")
     parser.add_argument("--attempts", type=int, default=3, help="plans per trial, each with fresh context (default 3)")
     parser.add_argument("--mpc", action="store_true", help="replan after every executed 6 Hz step")
     parser.add_argument("--seed", type=int, default=10_000, help="first trial seed (default 10000)")
     parser.add_argument("--goal", default="demo", help="goal images: demo (default) or dataset (needs --goal-dataset)")
-    parser.add_argument("--goal-dataset", type=Path, help="held-out episodes whose successful last frames are goals")
+    parser.add_argument(
+        "--goal-dataset",
+        type=Path,
+        nargs="+",
+        help="held-out episodes whose successful last frames are goals (one dataset per task)",
+    )
     parser.add_argument("--population", type=int, default=36, help="CEM candidates per iteration (default 36)")
     parser.add_argument("--iterations", type=int, default=10, help="CEM iterations (default 10)")
     parser.add_argument("--horizon", type=int, default=12, help="planned 6 Hz steps (default 12 = 2 s)")
@@ -37,36 +46,58 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from teleop.errors import InvalidName
+    from teleop.tasks import names as task_names
     from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
-    from vtdata.eval.report import model_names, plan_markdown, plan_report, write_report
+    from vtdata.eval.report import model_names, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
     from vtwm.cem import CEMConfig
 
+    for task in args.task:  # every name checked before the first trial runs
+        if task not in task_names():
+            raise InvalidName("task", task, task_names())
     cem = CEMConfig(population=args.population, iterations=args.iterations, horizon=args.horizon)
-    cfg = PlanEvalConfig(
-        task=args.task,
-        trials=args.trials,
-        attempts=args.attempts,
-        mpc=args.mpc,
-        seed=args.seed,
-        goal=args.goal,
-        goal_dataset=args.goal_dataset,
-        exact_rollout=args.exact_rollout,
-        cem=cem,
-    )
     view = args.view or args.save is not None
     traces: dict[str, list[dict]] = {}
-    models = {}
-    for name, ckpt in zip(model_names(args.checkpoint), args.checkpoint, strict=True):
-        traces[name] = []
-        models[name] = evaluate_plans(ckpt, cfg, args.dataset, trace=traces[name] if view else None)
-    report = plan_report(args.task, args.trials, args.mpc, models)
-    names = list(models)
-    plot = (names, [models[n]["success_rate"] for n in names], [tuple(models[n]["ci95"]) for n in names])
-    paths = write_report(report, args.out, plan_markdown(report), (*plot, f"{args.task}: success rate", 1.0))
+    reports, roots = {}, []
+    for task in dict.fromkeys(args.task):
+        goal_dataset = _goal_dataset(args.goal_dataset, task) if args.goal == "dataset" else None
+        cfg = PlanEvalConfig(
+            task=task,
+            trials=args.trials,
+            attempts=args.attempts,
+            mpc=args.mpc,
+            seed=args.seed,
+            goal=args.goal,
+            goal_dataset=goal_dataset,
+            exact_rollout=args.exact_rollout,
+            cem=cem,
+        )
+        models = {}
+        for name, ckpt in zip(model_names(args.checkpoint), args.checkpoint, strict=True):
+            trace = traces.setdefault(f"{task}/{name}" if len(args.task) > 1 else name, [])
+            models[name] = evaluate_plans(ckpt, cfg, args.dataset, trace=trace if view else None)
+            roots.append(Path(models[name]["dataset"]))
+        reports[task] = plan_report(task, args.trials, args.mpc, models)
+    report = reports[args.task[0]] if len(reports) == 1 else tasks_plan_report(reports)
+    paths = write_report(report, args.out, plan_markdown(report), plan_plot(report))
     if view:
         from vtdata.eval.view import view_plans
 
-        view_plans(traces, Path(next(iter(models.values()))["dataset"]), args.save)
+        view_plans(traces, roots[0], args.save)
     print(plan_markdown(report))
     print("Wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def _goal_dataset(candidates: list[Path] | None, task: str) -> Path | None:
+    """The one of ``candidates`` recorded for ``task`` (None when none are given: the config says so)."""
+    from vtdata.errors import VtdataError
+    from vtdata.latents import dataset_task
+
+    if not candidates:
+        return None
+    for root in candidates:
+        if dataset_task(root) == task:
+            return root
+    found = ", ".join(f"{r} ({dataset_task(r)})" for r in candidates)
+    raise VtdataError(f"no --goal-dataset was recorded for task {task!r}: {found}")

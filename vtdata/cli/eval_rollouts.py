@@ -15,7 +15,9 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
         "distance, lower is better); a paired t-test when two checkpoints are given. Writes OUT, OUT.md, OUT.png.",
     )
     parser.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one or more RUN/ckpt.pt")
-    parser.add_argument("--dataset", type=Path, help="the training dataset (default: the one the checkpoint names)")
+    parser.add_argument(
+        "--dataset", type=Path, nargs="+", help="the training dataset(s) (default: those the checkpoint names)"
+    )
     parser.add_argument("--out", type=Path, default=Path("rollouts.json"), help="report file (default rollouts.json)")
     parser.add_argument("--context", type=int, default=2, help="true 6 Hz frames before each segment (default 2)")
     parser.add_argument("--horizon", type=int, default=12, help="imagined 6 Hz steps per segment (default 12)")
@@ -28,17 +30,19 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vtdata.eval.report import model_names, write_report
+    from vtdata.eval.report import by_task, model_names, write_report
     from vtdata.eval.rollouts import METRICS, RolloutEvalConfig, evaluate_rollouts, rollout_markdown
 
     cfg = RolloutEvalConfig(context=args.context, horizon=args.horizon, tracker=args.tracker)
     names = model_names(args.checkpoint)
     report = evaluate_rollouts(args.checkpoint, names, args.dataset, cfg)
-    labels = [f"{n}:{m.split('_')[0][:6]}" for m in METRICS for n in names]
-    values = [report[m][n]["mean"] for m in METRICS for n in names]
+    per_task = by_task(report)
+    bars = [(t, m, n) for t in per_task for m in METRICS for n in names]
+    several = len(per_task) > 1
+    labels = [(f"{str(t)[:5]}/" if several else "") + f"{n}:{m.split('_')[0][:6]}" for t, m, n in bars]
+    values = [per_task[t][m][n]["mean"] for t, m, n in bars]
     spread = [
-        (v - report[m][n]["std"], v + report[m][n]["std"])
-        for (m, n), v in zip([(m, n) for m in METRICS for n in names], values, strict=True)
+        (v - per_task[t][m][n]["std"], v + per_task[t][m][n]["std"]) for (t, m, n), v in zip(bars, values, strict=True)
     ]
     top = max([hi for _, hi in spread if hi == hi] + [1e-3])
     md = rollout_markdown(report)

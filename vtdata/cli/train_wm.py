@@ -14,7 +14,16 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
         help="train the world model",
         description="Train the world model on the dataset's latent cache (run train-encoder and encode first).",
     )
-    parser.add_argument("--dataset", type=Path, required=True, help="dataset folder")
+    parser.add_argument(
+        "--dataset",
+        type=Path,
+        nargs="+",
+        required=True,
+        help="dataset folder; several (one per task, encoded by one `train-encoder` run) train one multi-task model",
+    )
+    parser.add_argument(
+        "--val-fraction", type=float, default=0.1, help="share of recorded episodes held out (default 0.1)"
+    )
     parser.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, log.jsonl, config.json)")
     parser.add_argument("--preset", default="tiny", help="model preset: tiny or paper (default tiny)")
     parser.add_argument("--steps", type=int, default=2000, help="optimizer steps (default 2000)")
@@ -32,8 +41,7 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
 
-    from vtdata.latents import cache_specs, find_cache, tactile_encoders
-    from vtwm.latents import load_cache
+    from vtdata.latents import cache_specs, load_caches, tactile_encoders
     from vtwm.model import preset
     from vtwm.train import TrainConfig, Trainer
 
@@ -44,11 +52,16 @@ def run(args: argparse.Namespace) -> int:
         raise VtdataError(f"--resume: no checkpoint at {ckpt}")
     if args.finetune_tactile and args.no_tactile:
         raise VtdataError("--finetune-tactile and --no-tactile exclude each other: the vision-only model has no touch")
-    cache = find_cache(args.dataset)
-    data = load_cache(cache, use_tactile=not args.no_tactile, tactile_frames=args.finetune_tactile)
+    datasets = [Path(d).resolve() for d in args.dataset]
+    if len(set(datasets)) < len(datasets):
+        raise VtdataError(f"--dataset names a folder twice: {' '.join(str(d) for d in args.dataset)}")
+    data = load_caches(datasets, use_tactile=not args.no_tactile, tactile_frames=args.finetune_tactile)
     encoders = None
     if args.finetune_tactile:
-        encoders, _ = tactile_encoders(args.dataset, cache_specs(args.dataset)["tactile"])
+        specs = {str(d): cache_specs(d)["tactile"] for d in datasets}
+        if len(set(specs.values())) > 1:
+            raise VtdataError(f"the datasets' tactile encoders differ: {specs}")
+        encoders, _ = tactile_encoders(datasets[0], specs[str(datasets[0])])
     shapes = {"vision_tokens": data.vision[0].shape[1], "vision_dim": data.vision[0].shape[2]}
     if data.tactile:
         shapes.update(tactile_tokens=data.tactile[0].shape[1], tactile_dim=data.tactile[0].shape[2])
@@ -58,8 +71,10 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         warmup=min(100, args.steps // 10),
         finetune_tactile=args.finetune_tactile,
+        val_fraction=args.val_fraction,
     )
-    meta = {"dataset": str(Path(args.dataset).resolve())}  # eval-plan / eval-rollouts find it here
+    # eval-plan / eval-rollouts find the training data here ("dataset": the first, for older readers)
+    meta = {"dataset": str(datasets[0]), "datasets": [str(d) for d in datasets]}
     trainer = Trainer(data, model_cfg, train_cfg, args.out, tactile_encoders=encoders, meta=meta)
     if args.resume:
         trainer.load(ckpt)

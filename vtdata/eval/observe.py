@@ -13,7 +13,7 @@ import torch
 from teleop.env import EnvConfig, Frame
 from teleop.tactile import TactileConfig
 from vtdata.errors import VtdataError
-from vtdata.latents import PAIR_GAP, _fingers, _scene_encoder, cache_specs, find_cache, tactile_encoders
+from vtdata.latents import PAIR_GAP, _fingers, _scene_encoder, cache_specs, dataset_task, find_cache, tactile_encoders
 from vtdata.recorder import RECORDING_FILE
 
 
@@ -35,12 +35,34 @@ def dataset_env_config(root: Path, render_tactile: bool = True) -> EnvConfig:
     )
 
 
-def checkpoint_dataset(path: Path, checkpoint: dict, dataset: Path | None) -> Path:
-    """The dataset a checkpoint was trained on: ``dataset`` if given, else the one ``train-wm`` recorded."""
-    root = Path(dataset or checkpoint.get("meta", {}).get("dataset") or "")
-    if not str(root) or not (root / "meta" / "info.json").is_file():
-        raise VtdataError(f"can't find the dataset {path} was trained on ({root}); pass --dataset DIR")
-    return root
+def checkpoint_datasets(path: Path, checkpoint: dict, dataset: Path | list[Path] | None = None) -> list[Path]:
+    """The datasets a checkpoint was trained on, in training order: ``dataset`` if given, else those
+    ``train-wm`` recorded."""
+    if dataset:
+        roots = [Path(d) for d in (dataset if isinstance(dataset, list) else [dataset])]
+    else:
+        meta = checkpoint.get("meta", {})
+        roots = [Path(d) for d in meta.get("datasets") or ([meta["dataset"]] if meta.get("dataset") else [])]
+    missing = [str(r) for r in roots if not (r / "meta" / "info.json").is_file()]
+    if not roots or missing:
+        raise VtdataError(
+            f"can't find the dataset(s) {path} was trained on ({', '.join(missing) or 'none recorded'}); "
+            "pass --dataset DIR [DIR ...]"
+        )
+    return roots
+
+
+def checkpoint_dataset(
+    path: Path, checkpoint: dict, dataset: Path | list[Path] | None = None, task: str | None = None
+) -> Path:
+    """The checkpoint's training dataset of ``task`` (a multi-task model has one per task), else its
+    first: a held-out task is observed with the encoders and cameras the model was trained with."""
+    roots = checkpoint_datasets(path, checkpoint, dataset)
+    if task is not None:
+        for root in roots:
+            if dataset_task(root) == task:
+                return root
+    return roots[0]
 
 
 class LiveEncoder:

@@ -26,8 +26,8 @@ from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
 from vtdata import schema
 from vtdata.errors import VtdataError
-from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, dataset_env_config
-from vtdata.recorder import RECORDING_FILE
+from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets, dataset_env_config
+from vtdata.latents import dataset_task
 from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost
 from vtwm.model import WorldModel
 
@@ -159,11 +159,7 @@ def dataset_goals(root: Path, task: str) -> list[np.ndarray]:
     """Last scene frames of the successful ``task`` episodes in a dataset."""
     from vtdata.view import load_episode
 
-    recorded = (
-        json.loads((Path(root) / RECORDING_FILE).read_text()).get("task")
-        if (Path(root) / RECORDING_FILE).is_file()
-        else None
-    )
+    recorded = dataset_task(root)
     if recorded != task:
         raise VtdataError(f"goal dataset {root} was recorded for task {recorded!r}, not {task!r}")
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
@@ -233,20 +229,22 @@ def run_trial(
 def evaluate_plans(
     checkpoint: Path,
     cfg: PlanEvalConfig,
-    dataset: Path | None = None,
+    dataset: Path | list[Path] | None = None,
     progress: bool = True,
     trace: list[dict] | None = None,
 ) -> dict:
     """Run ``cfg.trials`` trials with one checkpoint; the per-model part of a report (and, into
     ``trace``, each trial's first plan imagined and as executed, in vision latents)."""
-    from vtdata.latents import find_cache
-    from vtwm.latents import load_cache
+    from vtdata.latents import load_caches
     from vtwm.train import load_model
 
     model, ckpt = load_model(checkpoint)
-    root = checkpoint_dataset(checkpoint, ckpt, dataset)
+    roots = checkpoint_datasets(checkpoint, ckpt, dataset)
+    root = checkpoint_dataset(checkpoint, ckpt, dataset, cfg.task)
+    if dataset_task(root) != cfg.task:
+        logger.info("%s was not trained on %s: observing it through %s's encoders", checkpoint, cfg.task, root)
     encoder = LiveEncoder(root, ckpt)
-    chunks = np.concatenate(load_cache(find_cache(root), use_tactile=False).actions)  # (N, A, 8)
+    chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8): all the training data
     scale = ActionScale.from_chunks(chunks)
     planner = Planner(model, scale, cfg.cem, cached=not cfg.exact_rollout)
     env = SimEnv(cfg.task, dataset_env_config(root, render_tactile=encoder.use_tactile))
@@ -270,4 +268,5 @@ def evaluate_plans(
         "per_trial": rows,
         "action_scale": scale.to_dict(),
         "dataset": str(root),
+        "trained_on_task": dataset_task(root) == cfg.task,
     }

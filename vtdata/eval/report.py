@@ -92,10 +92,29 @@ def plan_report(task: str, trials: int, mpc: bool, models: dict[str, dict]) -> d
     }
 
 
+def by_task(report: dict) -> dict[str, dict]:
+    """The per-task parts of a report: a multi-task report's ``per_task``, else the report itself."""
+    return report["per_task"] if "per_task" in report else {str(report["task"]): report}
+
+
+def tasks_plan_report(reports: dict[str, dict]) -> dict:
+    """Several tasks' :func:`plan_report` as one: per task, then per model (the paper's table)."""
+    first = next(iter(reports.values()))
+    return {
+        "task": list(reports),
+        "trials": first["trials"],
+        "mpc": first["mpc"],
+        **{key: {t: r[key] for t, r in reports.items()} for key in ("success_rate", "ci95", "plan_time_s")},
+        "per_task": reports,
+    }
+
+
 def plan_markdown(report: dict) -> str:
+    """One row per task and model (a single-task report or :func:`tasks_plan_report`)."""
+    per_task = by_task(report)
     rows = [
         [
-            report["task"],
+            task,
             name,
             "touch" if r["use_tactile"] else "vision only",
             f"{r['successes']}/{len(r['per_trial'])}",
@@ -103,9 +122,22 @@ def plan_markdown(report: dict) -> str:
             f"{r['plan_time_per_plan_s']:.2f}",
             f"{r['plan_time_s']:.2f}",
         ]
-        for name, r in report["models"].items()
+        for task, one in per_task.items()
+        for name, r in one["models"].items()
     ]
     header = ["task", "model", "inputs", "successes", "success rate [95% CI]", "s / plan", "plan s / trial"]
-    return f"# eval-plan: {report['task']} ({'MPC' if report['mpc'] else 'open loop'})\n\n" + markdown_table(
-        header, rows
-    )
+    title = ", ".join(per_task)
+    return f"# eval-plan: {title} ({'MPC' if report['mpc'] else 'open loop'})\n\n" + markdown_table(header, rows)
+
+
+def plan_plot(report: dict) -> tuple:
+    """Bars (one per task and model) with their intervals, for :func:`bar_plot`."""
+    per_task = by_task(report)
+    several = len(per_task) > 1
+    labels, values, intervals = [], [], []
+    for task, one in per_task.items():
+        for name, r in one["models"].items():
+            labels.append(f"{task[:6]}/{name}" if several else name)
+            values.append(r["success_rate"])
+            intervals.append(tuple(r["ci95"]))
+    return labels, values, intervals, f"{', '.join(per_task)}: success rate", 1.0

@@ -26,8 +26,7 @@ from teleop.camera import project
 from teleop.scene import SCENE_FOVY
 from vtdata import schema
 from vtdata.errors import VtdataError
-from vtdata.eval.observe import checkpoint_dataset, dataset_env_config
-from vtdata.latents import find_cache
+from vtdata.eval.observe import checkpoint_datasets, dataset_env_config
 from vtdata.recorder import RECORDING_FILE
 from vtwm.data import LatentEpisodes
 from vtwm.metrics import LinearProbe, normalized_frechet, paired_t_test
@@ -181,32 +180,68 @@ def _summary(values: list[float]) -> dict[str, float]:
     return {"mean": float(a.mean()), "std": float(a.std()), "n": len(a)}
 
 
-def evaluate_rollouts(checkpoints: list[Path], names: list[str], dataset: Path | None, cfg: RolloutEvalConfig) -> dict:
-    """The report of ``vtdata eval-rollouts`` for one or more checkpoints trained on one dataset."""
-    from vtwm.latents import load_cache
+def evaluate_rollouts(
+    checkpoints: list[Path], names: list[str], dataset: Path | list[Path] | None, cfg: RolloutEvalConfig
+) -> dict:
+    """The report of ``vtdata eval-rollouts`` for one or more checkpoints trained on the same data.
+
+    A multi-task checkpoint (several datasets) is scored per task: each dataset's held-out episodes,
+    with its own probe (its objects); the report then has ``per_task`` and, per metric, task -> model.
+    """
+    from vtdata.latents import load_caches
     from vtwm.train import load_model
 
     loaded = [load_model(c) for c in checkpoints]
-    root = checkpoint_dataset(checkpoints[0], loaded[0][1], dataset)
-    data = load_cache(find_cache(root), use_tactile=any(m.config.use_tactile for m, _ in loaded))
-    identity = data.identity
+    roots = checkpoint_datasets(checkpoints[0], loaded[0][1], dataset)
+    data = load_caches(roots, use_tactile=any(m.config.use_tactile for m, _ in loaded))
     for path, (_, ckpt) in zip(checkpoints, loaded, strict=True):
-        if ckpt["encoder_identity"] != identity:
-            raise VtdataError(f"{path} was trained on other latents than {root}'s current cache")
+        if ckpt["encoder_identity"] != data.identity:
+            raise VtdataError(
+                f"{path} was trained on other latents than the current caches of {', '.join(map(str, roots))}"
+            )
+    train_cfg = loaded[0][1]["train_config"]
+    train, held_out = data.split(train_cfg["val_fraction"], train_cfg["seed"])
+    reports: dict[str, dict] = {}
+    for i, root in enumerate(roots):
+        task = json.loads((root / RECORDING_FILE).read_text()).get("task") or root.name
+        key = task if task not in reports else f"{task}#{i}"
+        reports[key] = _dataset_report(
+            root, data, data.of_source(train, i), data.of_source(held_out, i), loaded, names, checkpoints, cfg
+        )
+        reports[key]["datasets"] = [str(r) for r in roots]
+    if len(reports) == 1:
+        return next(iter(reports.values()))
+    combined: dict = {"task": list(reports), "datasets": [str(r) for r in roots], "per_task": reports}
+    for metric in METRICS:
+        combined[metric] = {t: r[metric] for t, r in reports.items()}
+    if len(names) == 2:
+        combined["t_test"] = {t: r["t_test"] for t, r in reports.items()}
+    return combined
+
+
+def _dataset_report(
+    root: Path,
+    data: LatentEpisodes,
+    train: list[int],
+    held_out: list[int],
+    loaded: list[tuple[torch.nn.Module, dict]],
+    names: list[str],
+    checkpoints: list[Path],
+    cfg: RolloutEvalConfig,
+) -> dict:
+    """One dataset's (task's) part of the report, from its training and held-out entries of ``data``."""
     world, pixels, objects = object_pixels(root)
     if not objects:
         raise VtdataError(f"{root} records no objects; there are no trajectories to score")
-    train_cfg = loaded[0][1]["train_config"]
-    train, held_out = data.split(train_cfg["val_fraction"], train_cfg["seed"])
     phase0 = first_phases(data, held_out)
     if not phase0:
-        logger.warning("the checkpoint holds out no episode; scoring training episodes")
+        logger.warning("the checkpoint holds out no episode of %s; scoring training episodes", root)
         phase0 = first_phases(data, train)
     probe = fit_probe(data, train, pixels, cfg.probe_alpha)
     segs = segments(data, phase0, cfg)
     if not segs:
         raise VtdataError(
-            f"no held-out episode has {cfg.context + cfg.horizon} steps at 6 Hz; lower --horizon or record longer"
+            f"no held-out episode of {root} has {cfg.context + cfg.horizon} steps at 6 Hz; lower --horizon or record longer"
         )
     probe_rows = np.concatenate([data.frames[e] for e in phase0])
     probe_err = probe.predict(np.concatenate([data.vision[e] for e in phase0])) - pixels[probe_rows].reshape(
@@ -248,17 +283,26 @@ def evaluate_rollouts(checkpoints: list[Path], names: list[str], dataset: Path |
 
 
 def rollout_markdown(report: dict) -> str:
-    from vtdata.eval.report import markdown_table
+    """A table row per task and model, then the t-tests (a single-task report or a multi-task one)."""
+    from vtdata.eval.report import by_task, markdown_table
 
+    per_task = by_task(report)
     rows = []
-    for name in report["models"]:
-        cells = [str(report["task"]), name]
-        for m in METRICS:
-            s = report[m][name]
-            cells.append(f"{s['mean']:.3f} ± {s['std']:.3f} (n={s['n']})")
-        rows.append(cells)
-    text = f"# eval-rollouts: {report['task']} ({report['segments']} segments, lower is better)\n\n"
+    for task, one in per_task.items():
+        for name in one["models"]:
+            cells = [str(task), name]
+            for m in METRICS:
+                s = one[m][name]
+                cells.append(f"{s['mean']:.3f} ± {s['std']:.3f} (n={s['n']})")
+            rows.append(cells)
+    segs = sum(one["segments"] for one in per_task.values())
+    text = f"# eval-rollouts: {', '.join(map(str, per_task))} ({segs} segments, lower is better)\n\n"
     text += markdown_table(["task", "model", "object permanence", "causal compliance"], rows)
-    for m, t in report.get("t_test", {}).items():
-        text += f"\nPaired t-test, {m}: {t['a']} - {t['b']} = {t['mean_difference']:.3f}, t = {t['t']:.2f}, p = {t['p']:.3g}\n"
-    return text + f"\nProbe error on held-out real latents: {report['probe_error_px']:.1f} px\n"
+    for task, one in per_task.items():
+        for m, t in one.get("t_test", {}).items():
+            text += (
+                f"\nPaired t-test, {task}, {m}: {t['a']} - {t['b']} = {t['mean_difference']:.3f}, "
+                f"t = {t['t']:.2f}, p = {t['p']:.3g}\n"
+            )
+        text += f"\nProbe error on {task}'s held-out real latents: {one['probe_error_px']:.1f} px\n"
+    return text

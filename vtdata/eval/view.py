@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vtdata.eval.report import by_task
 from vtdata.eval.rollouts import RolloutEvalConfig, first_phases, imagine, segments
-from vtdata.latents import find_cache, scene_decoder
+from vtdata.latents import load_caches, scene_decoder
 
 
 def view_rollouts(
@@ -18,14 +19,14 @@ def view_rollouts(
     from viz.blueprint import rollouts_blueprint
     from viz.rollout import log_rollout
     from viz.sinks import open_recording
-    from vtwm.latents import load_cache
     from vtwm.train import load_model
 
-    root = Path(report["dataset"])
-    decoder = scene_decoder(root, "showing imagined frames")
+    roots = [Path(d) for d in report.get("datasets", [report.get("dataset")])]
+    decoder = scene_decoder(roots[0], "showing imagined frames")  # the datasets share their encoders
     models = [load_model(c)[0] for c in checkpoints]
-    data = load_cache(find_cache(root), use_tactile=any(m.config.use_tactile for m in models))
-    held_out = [e for e in range(len(data)) if data.groups[e] in set(report["episodes"])]
+    data = load_caches(roots, use_tactile=any(m.config.use_tactile for m in models))
+    episodes = {g for one in by_task(report).values() for g in one["episodes"]}
+    held_out = [e for e in range(len(data)) if data.groups[e] in episodes]
     segs = segments(data, first_phases(data, held_out), cfg)
     rec, _ = open_recording("eval-rollouts", "eval-rollouts", rollouts_blueprint(names), save=save)
     offset = 0
