@@ -132,34 +132,45 @@ def rest_frame():
 
 
 class FakeSpaceMouse:
-    """The slice of ``pyspacemouse`` the device uses: open / read / close."""
+    """The slice of ``pyspacemouse`` the device uses. ``api=1``: ``open()`` returns True or False and
+    ``read`` / ``close`` are module functions; ``api=2``: ``open()`` returns the device (with ``read``
+    and ``close``) or raises when there is none."""
 
-    def __init__(self, found: bool = True) -> None:
+    def __init__(self, found: bool = True, api: int = 1) -> None:
         from types import SimpleNamespace
 
-        self.found, self.closed = found, False
+        self.found, self.api, self.closed = found, api, False
         self.state = SimpleNamespace(x=0.0, y=0.0, z=0.0, roll=0.0, pitch=0.0, yaw=0.0, buttons=[0, 0])
+        device = SimpleNamespace(read=lambda: self.state, close=lambda: setattr(self, "closed", True))
+        self._device = device
 
-    def open(self) -> bool:
+    def open(self):
+        if self.api == 2:
+            if not self.found:
+                raise RuntimeError("No connected or supported devices found.")
+            return self._device
         return self.found
 
     def read(self):
+        assert self.api == 1
         return self.state
 
     def close(self) -> None:
+        assert self.api == 1
         self.closed = True
 
 
-def test_spacemouse_cap_and_buttons_map_to_wrist_hand_and_recording(monkeypatch):
+@pytest.mark.parametrize("api", [1, 2])
+def test_spacemouse_cap_and_buttons_map_to_wrist_hand_and_recording(monkeypatch, api):
     import sys
 
     from teleop.devices.base import DeviceNotFound
     from teleop.devices.spacemouse import SpaceMouseDevice
 
-    monkeypatch.setitem(sys.modules, "pyspacemouse", FakeSpaceMouse(found=False))
+    monkeypatch.setitem(sys.modules, "pyspacemouse", FakeSpaceMouse(found=False, api=api))
     with pytest.raises(DeviceNotFound, match="No SpaceMouse found"):
         SpaceMouseDevice()
-    fake = FakeSpaceMouse()
+    fake = FakeSpaceMouse(api=api)
     monkeypatch.setitem(sys.modules, "pyspacemouse", fake)
     dev, frame, cfg = SpaceMouseDevice(), rest_frame(), TwistConfig()
     dev.reset(frame)

@@ -1,4 +1,4 @@
-"""A gamepad through SDL2 (``pygame``; ``pip install pygame``).
+"""A gamepad through SDL2 (``pygame``; ``pip install 'vtdata[gamepad]'``).
 
 Left stick: x/y; triggers: z down/up; right stick: pitch/yaw; bumpers: roll. A closes the hand while
 held, B opens it; Start starts/stops recording, Back quits.
@@ -27,7 +27,7 @@ class GamepadDevice(TwistDevice):
         try:
             import pygame
         except ImportError as exc:
-            raise DeviceNotFound("The gamepad needs pygame (SDL2): pip install pygame") from exc
+            raise DeviceNotFound("The gamepad needs pygame (SDL2): pip install 'vtdata[gamepad]'") from exc
         pygame.joystick.init()
         pygame.display.init()
         if pygame.joystick.get_count() == 0:

@@ -1,4 +1,5 @@
-"""3Dconnexion SpaceMouse (6-DoF) through ``pyspacemouse`` (``pip install pyspacemouse``, needs hidapi).
+"""3Dconnexion SpaceMouse (6-DoF) through ``pyspacemouse`` 1.x or 2.x (``pip install 'vtdata[spacemouse]'``,
+needs the hidapi library).
 
 Push/pull/tilt/twist the cap to move and turn the wrist; the left button closes the hand while held,
 the right button opens it; both together start/stop recording.
@@ -26,15 +27,22 @@ class SpaceMouseDevice(TwistDevice):
             import pyspacemouse
         except ImportError as exc:
             raise DeviceNotFound(
-                "The SpaceMouse needs pyspacemouse (and the hidapi library): pip install pyspacemouse"
+                "The SpaceMouse needs pyspacemouse (and the hidapi library): pip install 'vtdata[spacemouse]'"
             ) from exc
-        if not pyspacemouse.open():
-            raise DeviceNotFound("No SpaceMouse found (is it plugged in, and may this user read hidraw devices?)")
-        self._lib, self.deadzone = pyspacemouse, deadzone
+        hint = "is it plugged in, and may this user read hidraw devices?"
+        try:
+            handle = pyspacemouse.open()
+        except (RuntimeError, ValueError, OSError) as exc:  # pyspacemouse 2 raises when there is none
+            raise DeviceNotFound(f"No SpaceMouse found ({exc}; {hint})") from exc
+        if not handle:  # pyspacemouse 1 returns a false value
+            raise DeviceNotFound(f"No SpaceMouse found ({hint})")
+        # pyspacemouse 2 returns the device; 1 keeps it in the module (module-level read / close)
+        self._device = handle if hasattr(handle, "read") and hasattr(handle, "close") else pyspacemouse
+        self.deadzone = deadzone
         self._both = False
 
     def poll(self, frame: Frame) -> None:
-        s = self._lib.read()
+        s = self._device.read()
         raw = np.array([s.y, -s.x, s.z, s.roll, s.pitch, -s.yaw], dtype=float)
         raw[np.abs(raw) < self.deadzone] = 0.0
         self.linear, self.angular = raw[:3], raw[3:]
@@ -45,4 +53,4 @@ class SpaceMouseDevice(TwistDevice):
         self.hand_rate = 0.0 if left == right else (1.0 if left else -1.0)
 
     def close(self) -> None:
-        self._lib.close()
+        self._device.close()
