@@ -302,3 +302,12 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     argv = ["train-wm", "--dataset", *map(str, data.values()), "--out", str(root / "mixed"), "--steps", "1"]
     assert cli_main(argv) == 2
     assert "different encoders" in capsys.readouterr().err
+
+
+def test_segments_tile_each_episode_and_cover_its_end():
+    from vtdata.eval.rollouts import RolloutEvalConfig, segments
+    from vtwm.data import LatentEpisodes
+
+    data = LatentEpisodes([np.zeros((n, 1, 1), np.float32) for n in (20, 14, 5)], [np.zeros((1, 5, 8))] * 3)
+    cfg = RolloutEvalConfig(context=2, horizon=4)  # segments of 6 steps
+    assert segments(data, [0, 1, 2], cfg) == [(0, 0), (0, 4), (0, 8), (0, 12), (0, 14), (1, 0), (1, 4), (1, 8)]

@@ -133,6 +133,34 @@ class Attention(nn.Module):
         y = (weights[..., None] * cache[1][:valid]).sum(0)  # (N, H, Dh)
         return self.out(y.reshape(n, 1, width)), cache
 
+    def position_weights(self, positions: int, queries_only: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`step_projections` laid out for :meth:`folded`: weights ``(L, W, 3W)`` (or ``(L, W, W)``,
+        queries only, for cross-attention to given keys and values) and biases ``(L, 3W)`` / ``(L, W)``."""
+        weight, bias = self.step_projections(positions)
+        if queries_only:
+            width = self.q.in_features
+            weight, bias = weight[:, :width], bias[:, :width]
+        return weight.transpose(1, 2).contiguous(), bias.contiguous()
+
+    def folded(
+        self,
+        x: torch.Tensor,
+        weights: tuple[torch.Tensor, torch.Tensor],
+        memory: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
+        """:meth:`forward` without a mask (self-attention, or cross-attention to ``memory``) through
+        :meth:`position_weights` of ``x``'s positions: one batched matmul over positions gives every
+        position's RoPE'd, scaled queries (and keys and values) at once. For inference."""
+        n, length, width = x.shape
+        weight, bias = weights
+        y = torch.baddbmm(bias[:, None], x.transpose(0, 1), weight)  # (L, N, 3W) or (L, N, W)
+        if memory is None:
+            q, k, v = y.view(length, n, 3, self.heads, -1).permute(2, 1, 3, 0, 4).unbind(0)  # (N, H, L, Dh)
+        else:
+            q, (k, v) = y.view(length, n, self.heads, -1).permute(1, 2, 0, 3), memory
+        y = F.scaled_dot_product_attention(q, k, v, scale=1.0)  # the scale is in the queries
+        return self.out(y.transpose(1, 2).reshape(n, length, width))
+
 
 class MLP(nn.Module):
     def __init__(self, width: int, ratio: float, dropout: float) -> None:
@@ -165,12 +193,18 @@ class SpaceTime(nn.Module):
             mask = (lag >= 0) & (lag < window)  # (T, T)
         return x + self.temporal(xt, causal=True, mask=mask).view(b, s, t, w).transpose(1, 2)
 
+    def step_weights(self, steps: int, tokens: int) -> tuple[tuple[torch.Tensor, torch.Tensor], ...]:
+        """What :meth:`step` reuses at every step: the spatial attention's :meth:`Attention.position_weights`
+        for ``tokens`` and the temporal one's :meth:`Attention.step_projections` for ``steps``."""
+        return self.spatial.position_weights(tokens), self.temporal.step_projections(steps)
+
     def step(
-        self, x: torch.Tensor, cache: Cache, offset: int, keep: int, projections: tuple | None = None
+        self, x: torch.Tensor, cache: Cache, offset: int, keep: int, weights: tuple | None = None
     ) -> tuple[torch.Tensor, Cache]:
         """One new timestep ``x (B, 1, S, W)``, attending in time to the cached earlier ones
-        (``projections``: the temporal attention's :meth:`Attention.step_projections`)."""
+        (``weights``: :meth:`step_weights` covering ``offset``; computed here when None)."""
         b, _, s, w = x.shape
-        x = x + self.spatial(self.norm_s(x).reshape(b, s, w)).view(b, 1, s, w)
-        y, cache = self.temporal.step(self.norm_t(x).reshape(b * s, 1, w), cache, offset, keep, projections)
+        spatial, temporal = weights if weights is not None else self.step_weights(offset + 1, s)
+        x = x + self.spatial.folded(self.norm_s(x).reshape(b, s, w), spatial).view(b, 1, s, w)
+        y, cache = self.temporal.step(self.norm_t(x).reshape(b * s, 1, w), cache, offset, keep, temporal)
         return x + y.view(b, 1, s, w), cache

@@ -121,19 +121,32 @@ class Block(nn.Module):
         a = self.action_st(a, window)
         return a + self.mlp_a(self.norm_ma(a))
 
-    def fuse(self, x: torch.Tensor, a: torch.Tensor | tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    def fuse(
+        self,
+        x: torch.Tensor,
+        a: torch.Tensor | tuple[torch.Tensor, torch.Tensor],
+        query_weights: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
         """Cross-attention of the (attended) vision-touch tokens to their step's action tokens (or to
-        their keys and values from :meth:`action_memory`), then the MLP."""
+        their keys and values from :meth:`action_memory`), then the MLP. ``query_weights``: the
+        cross-attention's queries-only :meth:`Attention.position_weights` (inference)."""
         b, t, s, w = x.shape
         q = self.norm_x(x).reshape(b * t, s, w)
         memory = a if isinstance(a, tuple) else self.action_memory(a)  # each step sees its own actions only
-        x = x + self.cross(q, memory=memory).view(b, t, s, w)
+        attended = (
+            self.cross(q, memory=memory) if query_weights is None else self.cross.folded(q, query_weights, memory)
+        )
+        x = x + attended.view(b, t, s, w)
         return x + self.mlp(self.norm_m(x))
 
     def action_memory(self, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The cross-attention's keys and values of action tokens ``a (B, T, A, W)``: ``(B*T, H, A, Dh)``."""
         b, t, n, w = a.shape
         return self.cross.keys_values(self.norm_a(a).reshape(b * t, n, w))
+
+    def step_weights(self, steps: int, tokens: int) -> tuple:
+        """Position-folded weights :meth:`step` reuses at every step (see :meth:`SpaceTime.step_weights`)."""
+        return self.state_st.step_weights(steps, tokens), self.cross.position_weights(tokens, queries_only=True)
 
     def step(
         self,
@@ -142,13 +155,14 @@ class Block(nn.Module):
         cache: Cache,
         offset: int,
         keep: int,
-        projections: tuple[torch.Tensor, torch.Tensor] | None = None,
+        weights: tuple | None = None,
     ) -> tuple[torch.Tensor, Cache]:
         """The vision-touch stream for one new timestep ``x (B, 1, S, W)`` at ``offset``, given the
         keys and values of this layer's action tokens for it (:meth:`action_memory`) and the cached
-        earlier timesteps (``projections``: see :meth:`SpaceTime.step`)."""
-        x, cache = self.state_st.step(x, cache, offset, keep, projections)
-        return self.fuse(x, memory), cache
+        earlier timesteps (``weights``: :meth:`step_weights` covering ``offset``)."""
+        state, cross = weights if weights is not None else self.step_weights(offset + 1, x.shape[2])
+        x, cache = self.state_st.step(x, cache, offset, keep, state)
+        return self.fuse(x, memory, cross), cache
 
 
 class WorldModel(nn.Module):
@@ -290,14 +304,14 @@ class WorldModel(nn.Module):
             per_layer.append((keys.unflatten(0, (k_total, -1)), values.unflatten(0, (k_total, -1))))
         caches: list[Cache] = [None] * len(self.blocks)
         steps = c - 1 + horizon
-        projections = [block.state_st.temporal.step_projections(steps) for block in self.blocks]
+        weights = [block.step_weights(steps, self.config.state_tokens) for block in self.blocks]
         out_v, out_t = [], []
         v, t = vis[:, :1], tac[:, :1] if tac is not None else None
         for n in range(steps):
             x = self._embed_state(v, t)  # (K, 1, S, W)
             for i, block in enumerate(self.blocks):
                 memory = (per_layer[i][0][:, n], per_layer[i][1][:, n])  # (K, H, A, Dh)
-                x, caches[i] = block.step(x, memory, caches[i], n, window, projections[i])
+                x, caches[i] = block.step(x, memory, caches[i], n, window, weights[i])
             pv, pt = self._heads(x)
             if n + 1 < c:  # still in the context: the next input is the true frame
                 v, t = vis[:, n + 1 : n + 2], tac[:, n + 1 : n + 2] if tac is not None else None

@@ -27,6 +27,7 @@ from teleop.scene import SCENE_FOVY
 from vtdata import schema
 from vtdata.errors import VtdataError
 from vtdata.eval.observe import checkpoint_datasets, dataset_env_config
+from vtdata.latents import dataset_task
 from vtdata.recorder import RECORDING_FILE
 from vtwm.data import LatentEpisodes
 from vtwm.metrics import LinearProbe, normalized_frechet, paired_t_test
@@ -99,9 +100,18 @@ def first_phases(data: LatentEpisodes, entries: list[int]) -> list[int]:
 
 
 def segments(data: LatentEpisodes, entries: list[int], cfg: RolloutEvalConfig) -> list[tuple[int, int]]:
-    """(entry, start step) of every non-overlapping segment of ``context + horizon`` steps."""
+    """(entry, start step) of the segments of ``context + horizon`` steps: every ``horizon`` steps from
+    the start, and one more ending with the episode (contact often comes last: a short episode would
+    otherwise be scored only before it)."""
     length = cfg.context + cfg.horizon
-    return [(e, s) for e in entries for s in range(0, len(data.vision[e]) - length + 1, cfg.horizon)]
+    out = []
+    for e in entries:
+        last = len(data.vision[e]) - length
+        starts = list(range(0, last + 1, cfg.horizon))
+        if starts and starts[-1] != last:
+            starts.append(last)
+        out += [(e, s) for s in starts]
+    return out
 
 
 @torch.no_grad()
@@ -203,7 +213,7 @@ def evaluate_rollouts(
     train, held_out = data.split(train_cfg["val_fraction"], train_cfg["seed"])
     reports: dict[str, dict] = {}
     for i, root in enumerate(roots):
-        task = json.loads((root / RECORDING_FILE).read_text()).get("task") or root.name
+        task = dataset_task(root) or root.name
         key = task if task not in reports else f"{task}#{i}"
         reports[key] = _dataset_report(
             root, data, data.of_source(train, i), data.of_source(held_out, i), loaded, names, checkpoints, cfg
@@ -262,7 +272,7 @@ def _dataset_report(
     }
     report: dict = {
         "dataset": str(root),
-        "task": json.loads((root / RECORDING_FILE).read_text()).get("task"),
+        "task": dataset_task(root),
         "episodes": sorted({data.groups[e] for e in phase0}),
         "segments": len(segs),
         "objects": objects,
