@@ -212,6 +212,11 @@ def dataset_task(root: Path) -> str | None:
     return json.loads(path.read_text()).get("task") if path.is_file() else None
 
 
+def dataset_for_task(roots: list[Path], task: str) -> Path | None:
+    """The first of ``roots`` recorded for ``task`` (None when none was)."""
+    return next((r for r in roots if dataset_task(r) == task), None)
+
+
 def find_cache(root: Path) -> Path:
     """The dataset's current latent cache (the last one ``vtdata encode`` wrote)."""
     current = Path(root) / "latents" / "current"

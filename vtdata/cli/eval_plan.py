@@ -92,12 +92,11 @@ def run(args: argparse.Namespace) -> int:
 def _goal_dataset(candidates: list[Path] | None, task: str) -> Path | None:
     """The one of ``candidates`` recorded for ``task`` (None when none are given: the config says so)."""
     from vtdata.errors import VtdataError
-    from vtdata.latents import dataset_task
+    from vtdata.latents import dataset_for_task, dataset_task
 
     if not candidates:
         return None
-    for root in candidates:
-        if dataset_task(root) == task:
-            return root
+    if (root := dataset_for_task(candidates, task)) is not None:
+        return root
     found = ", ".join(f"{r} ({dataset_task(r)})" for r in candidates)
     raise VtdataError(f"no --goal-dataset was recorded for task {task!r}: {found}")

@@ -13,7 +13,15 @@ import torch
 from teleop.env import EnvConfig, Frame
 from teleop.tactile import TactileConfig
 from vtdata.errors import VtdataError
-from vtdata.latents import PAIR_GAP, _fingers, _scene_encoder, cache_specs, dataset_task, find_cache, tactile_encoders
+from vtdata.latents import (
+    PAIR_GAP,
+    _fingers,
+    _scene_encoder,
+    cache_specs,
+    dataset_for_task,
+    find_cache,
+    tactile_encoders,
+)
 from vtdata.recorder import RECORDING_FILE
 
 
@@ -58,11 +66,7 @@ def checkpoint_dataset(
     """The checkpoint's training dataset of ``task`` (a multi-task model has one per task), else its
     first: a held-out task is observed with the encoders and cameras the model was trained with."""
     roots = checkpoint_datasets(path, checkpoint, dataset)
-    if task is not None:
-        for root in roots:
-            if dataset_task(root) == task:
-                return root
-    return roots[0]
+    return (dataset_for_task(roots, task) if task is not None else None) or roots[0]
 
 
 class LiveEncoder:
