@@ -270,7 +270,7 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     for name, extra in (("vt", []), ("v", ["--no-tactile"])):
         argv = ["train-wm", "--dataset", *map(str, data.values()), "--out", str(root / name), "--steps", "6"]
         assert cli_main([*argv, "--batch-size", "2", "--val-fraction", "0.34", *extra]) == 0
-    ckpt = torch.load(root / "vt" / "ckpt.pt", weights_only=False)
+    ckpt = torch.load(root / "vt" / "ckpt.pt", weights_only=True)
     assert ckpt["meta"]["datasets"] == [str(p.resolve()) for p in data.values()]
 
     out = root / "plan.json"

@@ -66,7 +66,7 @@ def test_train_wm_fine_tunes_the_tactile_encoder_from_cached_frames(dataset, tmp
     data = load_cache(cache, tactile_frames=True)
     assert data.tactile_frames[0].shape == (len(data.vision[0]), 4, 120, 160, 3)
     assert cli_main([*argv, "--out", str(tmp_path / "c")]) == 0
-    ckpt = torch.load(tmp_path / "c" / "ckpt.pt", weights_only=False)
+    ckpt = torch.load(tmp_path / "c" / "ckpt.pt", weights_only=True)
     assert ckpt["train_config"]["finetune_tactile"] and ckpt["tactile_encoder"] is not None
     assert any(k.startswith("online.encoder") for k in ckpt["tactile_encoder"])
 

@@ -9,3 +9,8 @@ class VtwmError(Exception):
 
 class WeightsNotFound(VtwmError):
     """Pretrained weights are not at the given path and could not be fetched."""
+
+
+class InvalidWeights(VtwmError):
+    """A weights or checkpoint file that is damaged, of another format, or holds objects that are not
+    tensors and plain containers (refused, so that loading a file can never run code)."""

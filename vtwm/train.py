@@ -22,7 +22,9 @@ from tqdm import tqdm
 
 from vtwm.data import LatentEpisodes
 from vtwm.encoders.finetune import TactileFinetuner
+from vtwm.errors import InvalidWeights
 from vtwm.model import ConfigError, WMConfig, WorldModel
+from vtwm.weights import load_weights, require_keys
 
 logger = logging.getLogger(__name__)
 
@@ -105,10 +107,25 @@ def load_model(path: Path, device: str = "cpu") -> tuple[WorldModel, dict]:
         raise ConfigError(
             f"No checkpoint at {path}; train one with `vtdata train-wm --out RUN` (it writes RUN/ckpt.pt)"
         )
-    ckpt = torch.load(path, map_location=device, weights_only=False)
-    model = WorldModel(WMConfig(**ckpt["model_config"])).to(device)
-    model.load_state_dict(ckpt["model"])
+    ckpt = load_checkpoint(path, device)
+    try:
+        model = WorldModel(WMConfig(**ckpt["model_config"])).to(device)
+        model.load_state_dict(ckpt["model"])
+    except (TypeError, RuntimeError) as exc:
+        raise InvalidWeights(
+            f"{path} is not a valid world-model checkpoint: {str(exc).splitlines()[0][:300]}"
+        ) from None
     return model.eval(), ckpt
+
+
+CHECKPOINT_KEYS = ("model", "optimizer", "step", "model_config", "train_config", "encoder_identity")
+
+
+def load_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
+    """The checkpoint dict in ``path``, loaded without unpickling anything but tensors and containers."""
+    ckpt = load_weights(path, "world-model checkpoint", device)
+    require_keys(ckpt, CHECKPOINT_KEYS, path, "world-model checkpoint")
+    return ckpt
 
 
 def get_lr(step: int, cfg: TrainConfig) -> float:
@@ -318,7 +335,7 @@ class Trainer:
         return path
 
     def load(self, path: Path) -> None:
-        ckpt = torch.load(path, map_location=self.device, weights_only=False)
+        ckpt = load_checkpoint(path, self.device)
         if ckpt["model_config"] != asdict(self.mcfg):
             raise ConfigError(f"checkpoint {path} was trained with another model config: {ckpt['model_config']}")
         if ckpt["encoder_identity"] != self.data.identity:

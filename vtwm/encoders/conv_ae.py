@@ -20,7 +20,8 @@ from torch import nn
 from torch.nn import functional as F  # noqa: N812
 from tqdm import tqdm
 
-from vtwm.errors import VtwmError, WeightsNotFound
+from vtwm.errors import InvalidWeights, VtwmError, WeightsNotFound
+from vtwm.weights import load_weights, require_keys
 
 logger = logging.getLogger(__name__)
 
@@ -121,9 +122,15 @@ class ConvAutoencoder(nn.Module):
     def load(cls, path: Path) -> ConvAutoencoder:
         if not Path(path).exists():
             raise WeightsNotFound(f"No autoencoder weights at {path}; train them with `vtdata train-encoder`")
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        model = cls(ConvAEConfig(**ckpt["config"]), ckpt["name"])
-        model.load_state_dict(ckpt["state"])
+        ckpt = load_weights(Path(path), "autoencoder weights file")
+        require_keys(ckpt, ("config", "name", "state"), Path(path), "autoencoder weights file")
+        try:
+            model = cls(ConvAEConfig(**ckpt["config"]), str(ckpt["name"]))
+            model.load_state_dict(ckpt["state"])
+        except (TypeError, RuntimeError, VtwmError) as exc:
+            raise InvalidWeights(
+                f"{path} is not a valid autoencoder weights file: {str(exc).splitlines()[0][:300]}"
+            ) from None
         return model.eval()
 
 
