@@ -23,14 +23,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from teleop import demos
 from teleop.env import SimEnv
 from teleop.tasks import names
-from vtdata.collect import episode_seed, make_recorder, run_episode
+from vtdata.collect.record import episode_seed, recording_spec, run_episode
+from vtdata.dataset.recorder import Recorder
 
 
 def bench_task(task: str, episodes: int, codec: str) -> dict:
     out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
     t_setup = time.perf_counter()
     env = SimEnv(task)
-    recorder = make_recorder(env, out, "error", codec)  # imports LeRobot (and torch)
+    recorder = Recorder(out, recording_spec(env, codec))  # imports LeRobot (and torch)
     setup = time.perf_counter() - t_setup
     sim_seconds = encode = buffer = 0.0
     t_start = time.perf_counter()
@@ -40,7 +41,7 @@ def bench_task(task: str, episodes: int, codec: str) -> dict:
         t0 = time.perf_counter()
         last = run_episode(env, demo, seed, 10_000, recorder)
         t1 = time.perf_counter()
-        recorder.save_episode(seed, task, "success", last.success)
+        recorder.save_episode(seed, "success", last.success)
         encode += time.perf_counter() - t1
         sim_seconds += last.time
         buffer += t1 - t0

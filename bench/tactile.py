@@ -23,36 +23,36 @@ import cv2
 
 from teleop.robot import FINGERS
 from teleop.tactile import TactileConfig
-from teleop.tactile.rig import TactileRig
+from teleop.tactile.indenter import IndenterBench
 
 cv2.setNumThreads(1)
 
 
-def measure(rigs: list[TactileRig], frames: int) -> tuple[float, dict[str, float]]:
-    for rig in rigs:
-        rig.sensor.timings.clear()
+def measure(benches: list[IndenterBench], frames: int) -> tuple[float, dict[str, float]]:
+    for bench in benches:
+        bench.sensor.timings.clear()
     start = time.perf_counter()
     for _ in range(frames):
-        for rig in rigs:
-            rig.sensor.render(rig.model, rig.data)
+        for bench in benches:
+            bench.sensor.render(bench.model, bench.data)
     wall = time.perf_counter() - start
     stages: dict[str, float] = {}
-    for rig in rigs:
-        for key, value in rig.sensor.timings.items():
+    for bench in benches:
+        for key, value in bench.sensor.timings.items():
             stages[key] = stages.get(key, 0.0) + value
-    n = frames * len(rigs)
+    n = frames * len(benches)
     return n / wall, {k: round(1e3 * v / n, 4) for k, v in stages.items()}
 
 
-def depth_render_ms(rig: TactileRig, size: tuple[int, int], frames: int) -> float:
+def depth_render_ms(bench: IndenterBench, size: tuple[int, int], frames: int) -> float:
     """The alternative to ray casting: an offscreen depth render from inside the pad [ms/frame]."""
     import mujoco
 
-    renderer = mujoco.Renderer(rig.model, height=size[0], width=size[1])
+    renderer = mujoco.Renderer(bench.model, height=size[0], width=size[1])
     renderer.enable_depth_rendering()
     start = time.perf_counter()
     for _ in range(frames):
-        renderer.update_scene(rig.data, camera="inner")
+        renderer.update_scene(bench.data, camera="inner")
         renderer.render()
     elapsed = time.perf_counter() - start
     renderer.close()
@@ -66,12 +66,12 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=160)
     args = parser.parse_args()
     config = TactileConfig(height=args.height, width=args.width)
-    contact = [TactileRig("sphere", config, seed=k, finger=f) for k, f in enumerate(FINGERS)]
-    for rig in contact:
-        rig.press(2.0, x=0.004)
-    free = [TactileRig("sphere", config, seed=k, finger=f) for k, f in enumerate(FINGERS)]
-    for rig in free:
-        rig.press(0.0)
+    contact = [IndenterBench("sphere", config, seed=k, finger=f) for k, f in enumerate(FINGERS)]
+    for bench in contact:
+        bench.press(2.0, x=0.004)
+    free = [IndenterBench("sphere", config, seed=k, finger=f) for k, f in enumerate(FINGERS)]
+    for bench in free:
+        bench.press(0.0)
     fps_contact, split_contact = measure(contact, args.frames)
     fps_free, split_free = measure(free, args.frames)
     rows = max(2, args.height // config.ray_stride), max(2, args.width // config.ray_stride)

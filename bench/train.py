@@ -49,7 +49,7 @@ def main() -> None:
             else [],
             "bench",
         )
-        train = TrainConfig(steps=args.steps + 3, batch_size=args.batch, warmup=1, val_fraction=0.0, ckpt_every=10**9)
+        train = TrainConfig(steps=args.steps + 3, batch_size=args.batch, warmup=1, val_fraction=0.0, save_every=10**9)
         trainer = Trainer(data, cfg, train, Path(tempfile.mkdtemp()))
         for _ in range(3):  # warm up
             trainer.train_step()
@@ -87,21 +87,22 @@ def bench_cache(dataset: Path | None, windows: int) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from vtdata import schema
-    from vtdata.collect import RecordConfig, record
+    from vtdata.collect.record import RecordConfig, record
+    from vtdata.dataset import VtDataset, schema
     from vtdata.errors import VtdataError
-    from vtdata.latents import encode_dataset, find_cache, train_encoders
+    from vtdata.learning.cache import EncodeConfig, encode_dataset, find_cache
+    from vtdata.learning.encoders import EncoderTrainConfig, train_encoders
     from vtwm.latents import load_cache
 
     if dataset is None:
         dataset = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "push"
         record(RecordConfig(task="push", episodes=2, out=dataset, seed=0, failure_rate=0.0), progress=False)
-    if not (dataset / "encoders" / "scene.pt").is_file():
-        train_encoders(dataset, steps=20)
+    if not VtDataset(dataset).encoder_path("scene").is_file():
+        train_encoders(EncoderTrainConfig([dataset], steps=20))
     try:
         folder = find_cache(dataset)
     except VtdataError:  # not encoded yet
-        folder = encode_dataset(dataset)
+        folder = encode_dataset(EncodeConfig(dataset))
     context, rate = 9, 6.0
     t0 = time.perf_counter()
     data = load_cache(folder)
@@ -110,7 +111,7 @@ def bench_cache(dataset: Path | None, windows: int) -> dict:
     for _ in range(reads):
         data.windows(list(range(len(data))), context, 1, g)
     cache_rate = reads / (time.perf_counter() - t0)
-    keys = [schema.SCENE_KEY] + [k for k in LeRobotDataset("vtdata/b", root=dataset).meta.video_keys if "tactile" in k]
+    keys = [schema.SCENE_KEY] + [schema.tactile_key(f) for f in VtDataset(dataset).fingers]
     deltas = {k: [i / rate for i in range(context)] for k in keys}
     ds = LeRobotDataset("vtdata/b", root=dataset, delta_timestamps=deltas, video_backend="pyav")
     rng = np.random.default_rng(0)

@@ -6,7 +6,6 @@ import logging
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -14,74 +13,18 @@ import numpy as np
 from teleop import robot as rb
 from teleop.action import Action
 from teleop.camera import SceneCamera
-from teleop.config import require
+from teleop.env_config import EnvConfig
 from teleop.errors import TeleopError
 from teleop.hand import HandController
-from teleop.ik import IKConfig, WristController
+from teleop.ik import WristController
 from teleop.scene import SCENE_CAMERA, add_workspace
-from teleop.tactile import TactileConfig, TactileSensor
 from teleop.tactile.schedule import TactileSample, sample_steps
+from teleop.tactile.sensor import TactileSensor
 from teleop.tasks import Task, load
 
 logger = logging.getLogger(__name__)
 
-
-@dataclass
-class EnvConfig:
-    """Simulation settings.
-
-    Attributes:
-        ctrl_dt: Control (and frame) period [s].
-        tactile_rate: Tactile sampling rate, at least the control rate and at most 60 Hz [Hz];
-            frames carry every sample taken since the previous frame.
-        sim_dt: Physics time step [s].
-        camera_height: Scene camera image height [px].
-        camera_width: Scene camera image width [px].
-        camera_pos: Scene camera position, world frame [m].
-        camera_target: Point the scene camera looks at [m].
-        hand_close_time: Time for the hand to go from open to closed [s].
-        arm_noise: Std of the random offset added to the arm's home joints on reset [rad].
-        render_camera: Render the scene camera (off for fast headless rollouts).
-        render_tactile: Render tactile images (off: wrenches only, no rays cast).
-        proprio_rate: Joint and wrist samples per second between frames, for raw logs (0: none;
-            at most the physics rate) [Hz].
-        arm_visual: How the camera shows the Panda: ``"hull"`` (fast) or ``"mesh"`` (detailed).
-        menagerie_root: Optional Menagerie-shaped folder; ``None`` loads through mujoco_menagerie.
-    """
-
-    ctrl_dt: float = 1.0 / 30.0
-    sim_dt: float = 0.002
-    tactile_rate: float = 30.0
-    camera_height: int = 192
-    camera_width: int = 320
-    camera_pos: tuple[float, float, float] = (1.1, -0.55, 0.7)
-    camera_target: tuple[float, float, float] = (0.45, 0.0, 0.2)
-    hand_close_time: float = 0.6
-    arm_noise: float = 0.05
-    render_camera: bool = True
-    render_tactile: bool = True
-    proprio_rate: float = 0.0
-    arm_visual: str = "hull"
-    menagerie_root: Path | None = None
-    tactile: TactileConfig = field(default_factory=TactileConfig)
-    ik: IKConfig = field(default_factory=IKConfig)
-
-    def __post_init__(self) -> None:
-        require(
-            self.sim_dt > 0 and self.ctrl_dt >= self.sim_dt,
-            f"need 0 < sim_dt <= ctrl_dt, got sim_dt={self.sim_dt}, ctrl_dt={self.ctrl_dt}",
-        )
-        require(self.camera_height >= 16 and self.camera_width >= 16, "camera must be at least 16x16 px")
-        require(self.hand_close_time > 0, "hand_close_time must be > 0 [s]")
-        ctrl_rate = 1.0 / self.ctrl_dt
-        require(
-            ctrl_rate - 1e-6 <= self.tactile_rate <= 60.0 + 1e-6,
-            f"tactile_rate must be in [{ctrl_rate:g}, 60] Hz (control rate .. 60), got {self.tactile_rate}",
-        )
-        require(
-            self.proprio_rate == 0 or ctrl_rate - 1e-6 <= self.proprio_rate <= 1.0 / self.sim_dt + 1e-6,
-            f"proprio_rate must be 0 or in [{ctrl_rate:g}, {1.0 / self.sim_dt:g}] Hz, got {self.proprio_rate}",
-        )
+__all__ = ["EnvConfig", "Frame", "ProprioSample", "SimEnv"]
 
 
 @dataclass
@@ -142,12 +85,6 @@ class Frame:
     fingertip_pos: np.ndarray
     tactile_samples: list[TactileSample]
     proprio_samples: list[ProprioSample] = field(default_factory=list)
-
-    def state_vector(self) -> np.ndarray:
-        """``observation.state``: wrist pos (3), wrist quat (4), hand state (1), arm (7), hand (16)."""
-        return np.concatenate([self.wrist_pos, self.wrist_quat, [self.hand_state], self.arm_q, self.hand_q]).astype(
-            np.float32
-        )
 
 
 class SimEnv:

@@ -3,45 +3,17 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import mink
 import mujoco
 import numpy as np
 
-from teleop.config import require
-from teleop.robot import ARM_JOINTS, PALM_SITE
+from teleop.ik_config import IKConfig
+from teleop.names import ARM_JOINTS, PALM_SITE
+
+__all__ = ["IKConfig", "WristController", "quat_multiply"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass
-class IKConfig:
-    """Settings of the wrist IK.
-
-    Attributes:
-        workspace_low: Lower corner of the box the wrist target is clamped to, world frame [m].
-        workspace_high: Upper corner of that box [m].
-        max_joint_velocity: Joint speed limit used by the IK [rad/s].
-        iterations: IK sub-iterations per control period.
-        posture_cost: Weight of the posture task relative to the wrist frame task.
-        damping: Levenberg-Marquardt damping of the QP.
-    """
-
-    workspace_low: tuple[float, float, float] = (0.2, -0.45, 0.01)
-    workspace_high: tuple[float, float, float] = (0.85, 0.45, 0.75)
-    max_joint_velocity: float = 2.0
-    iterations: int = 4
-    posture_cost: float = 1e-2
-    damping: float = 1e-4
-    solver: str = "daqp"
-
-    def __post_init__(self) -> None:
-        low, high = np.asarray(self.workspace_low), np.asarray(self.workspace_high)
-        require(low.shape == (3,) and high.shape == (3,), "workspace_low/high must each hold 3 numbers [m]")
-        require(bool(np.all(low < high)), f"workspace_low {low} must be below workspace_high {high}")
-        require(self.max_joint_velocity > 0, "max_joint_velocity must be > 0 [rad/s]")
-        require(self.iterations >= 1, "iterations must be >= 1")
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -74,8 +46,8 @@ class WristController:
         ]
         self._low = np.asarray(config.workspace_low, dtype=np.float64)
         self._high = np.asarray(config.workspace_high, dtype=np.float64)
-        self.target_pos = np.zeros(3)
-        self.target_quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self.target_pos: np.ndarray = np.zeros(3)
+        self.target_quat: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0])
         self.clamped = False
 
     def reset(self, q_arm: np.ndarray, posture: np.ndarray | None = None) -> None:

@@ -15,16 +15,12 @@ import mujoco
 import numpy as np
 
 from teleop.errors import InvalidName, ModelNotFound
+from teleop.names import ARM_JOINTS, FINGER_CODES, FINGERS, HAND_JOINTS, HAND_PREFIX, PALM_SITE
+
+__all__ = ["ARM_JOINTS", "FINGERS", "HAND_JOINTS", "HAND_PREFIX", "PALM_SITE", "Fingertip", "build_robot_spec"]
 
 logger = logging.getLogger(__name__)
 
-HAND_PREFIX = "allegro/"
-ARM_JOINTS: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
-FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring")
-# Allegro's own names for the fingers (first, middle, ring finger; thumb).
-_FINGER_CODE = {"thumb": "th", "index": "ff", "middle": "mf", "ring": "rf"}
-HAND_JOINTS: tuple[str, ...] = tuple(f"{HAND_PREFIX}{code}j{i}" for code in ("ff", "mf", "rf", "th") for i in range(4))
-PALM_SITE = f"{HAND_PREFIX}palm_site"
 ARM_HOME = np.array([0.0, 0.0, 0.0, -1.57079, 0.0, 1.57079, -0.7853])
 # Distance from the flange to the palm body, as Menagerie's attach example places it [m].
 PALM_OFFSET = 0.095
@@ -57,7 +53,7 @@ def fingertips() -> tuple[Fingertip, ...]:
     """The four tactile fingertips, in the order of :data:`FINGERS`."""
     tips = []
     for finger in FINGERS:
-        code = _FINGER_CODE[finger]
+        code = FINGER_CODES[finger]
         half = 0.008 if finger == "thumb" else 0.01
         tips.append(
             Fingertip(

@@ -7,10 +7,8 @@ import pytest
 
 from teleop.devices import DeviceError, KeyboardDevice, KeyScript, KeyScriptDevice
 from teleop.devices.base import TwistConfig
-from vtdata import schema
 from vtdata.cli import main as cli_main
-from vtdata.recorder import read_episode_infos
-from vtdata.view import load_episode
+from vtdata.dataset import VtDataset, schema
 
 SCRIPT = """
 # start recording, move +x for 0.3 s, close the hand, stop; then a discarded try; then quit
@@ -31,9 +29,10 @@ def test_a_key_script_session_records_the_actions_it_typed(tmp_path, capsys):
     out = tmp_path / "teleop"
     assert cli_main(["teleop", "--task", "push", "--device", f"keyscript:{script}", "--out", str(out)]) == 0
     assert "Saved 1 episode" in capsys.readouterr().out
-    infos = read_episode_infos(out)
+    infos = VtDataset(out).episodes()
     assert len(infos) == 1 and infos[0].mode == "teleop" and infos[0].task == "push"
-    _, table, _ = load_episode(out, 0)
+    _ep = VtDataset(out).episode(0)
+    table, _ = _ep.columns, _ep.videos
     actions = np.asarray(table[schema.ACTION_KEY])
     dt, speed = 1 / 30, TwistConfig().linear_speed
     assert len(actions) == round(0.9 / dt)  # frames from 0.1 s (B) to 1.0 s (B)
@@ -85,8 +84,8 @@ def test_bad_devices_and_scripts_are_named():
 
 def test_viewer_overlay_places_the_scene_and_a_grid_of_tactile_images():
     from teleop.env import Frame
-    from vtdata.teleop_session import SessionState
-    from vtdata.teleop_viewer import overlay_images, status_text
+    from vtdata.collect.session import SessionState
+    from vtdata.collect.viewer import overlay_images, status_text
 
     tactile = {f: np.full((120, 160, 3), k, np.uint8) for k, f in enumerate(("thumb", "index", "middle", "ring"))}
     forces = np.zeros(12)
@@ -106,7 +105,7 @@ def test_viewer_overlay_places_the_scene_and_a_grid_of_tactile_images():
 
 def test_shortcut_guard_undoes_the_viewer_toggles_of_the_device_keys_only():
     from teleop.devices.keyboard import key_name, valid_keys
-    from vtdata.teleop_viewer import ShortcutGuard, viewer_shortcuts
+    from vtdata.collect.viewer import ShortcutGuard, viewer_shortcuts
 
     vis, rnd = viewer_shortcuts()
     assert vis["H"] == 0 and rnd["W"] == 1  # H: convex hulls, W: wireframe (MuJoCo's own tables)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from lerobot.datasets.video_utils import StreamingVideoEncoder
 
-from vtdata.encoding import SequentialVideoEncoder
-from vtdata.recorder import video_encoder
+from vtdata.dataset.encoding import SequentialVideoEncoder
+from vtdata.dataset.recorder import video_encoder
 
 
 def _frames(n=40, shape=(48, 64)):
@@ -61,11 +61,13 @@ def test_cancel_removes_temporaries(tmp_path):
 def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from vtdata import schema
-    from vtdata.recorder import Recorder
+    from teleop.env_config import EnvConfig
+    from vtdata.dataset import RecordingInfo, RecordingSpec, VtDataset, schema
+    from vtdata.dataset.recorder import Recorder
 
     features = schema.build_features((32, 48), (24, 32), ["box.x"])
-    rec = Recorder(tmp_path / "ds", features, 30, "test", rgb_encoder=video_encoder("h264"), **options)
+    info = RecordingInfo("test", "test", ("box",), schema.FINGERS, env=EnvConfig())
+    rec = Recorder(tmp_path / "ds", RecordingSpec(info, features), **options)
     rng = np.random.default_rng(0)
     for episode in range(2):
         for _ in range(12):
@@ -81,7 +83,12 @@ def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
             for finger in ("thumb", "index", "middle", "ring"):
                 frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
             rec.add_frame(frame)
-        rec.save_episode(seed=episode, task="test", mode="success", success=True)
+        rec.save_episode(seed=7 + episode, mode=("success", "hover")[episode], success=episode == 0)
     ds = LeRobotDataset("vtdata/ds", root=tmp_path / "ds", video_backend="pyav")
     assert ds.num_episodes == 2 and ds.num_frames == 24
+    records = VtDataset(tmp_path / "ds").episodes()  # the per-episode columns, also when fed frame by frame
+    assert [(r.seed, r.mode, r.success, r.length) for r in records] == [
+        (7, "success", True, 12),
+        (8, "hover", False, 12),
+    ]
     assert ds[23][schema.tactile_key("ring")].shape == (3, 24, 32)

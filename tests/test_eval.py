@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from vtdata.cli import main as cli_main
-from vtdata.collect import RecordConfig, record
+from vtdata.collect.record import RecordConfig, record
 from vtdata.eval.report import wilson_interval
 from vtwm.errors import VtwmError
 from vtwm.metrics import LinearProbe, frechet, normalized_frechet, paired_t_test, path_length
@@ -215,21 +215,20 @@ def test_eval_rollouts_with_the_cotracker_path(runs, tmp_path):
 
 
 def test_goal_images_from_a_dataset_are_its_successful_last_frames(runs):
-    from vtdata import schema
+    from vtdata.dataset import VtDataset, schema
     from vtdata.errors import VtdataError
     from vtdata.eval.plan import dataset_goals
-    from vtdata.recorder import read_episode_infos
-    from vtdata.view import load_episode
 
-    infos = read_episode_infos(runs["data"])
-    wins = [i.episode_index for i in infos if i.success]
+    infos = VtDataset(runs["data"]).episodes()
+    wins = [i.index for i in infos if i.success]
     if not wins:
         with pytest.raises(VtdataError, match="no successful episode"):
             dataset_goals(runs["data"], "push")
     else:
         goals = dataset_goals(runs["data"], "push")
         assert len(goals) == len(wins)
-        _, table, videos = load_episode(runs["data"], wins[0])
+        _ep = VtDataset(runs["data"]).episode(wins[0])
+        table, videos = _ep.columns, _ep.videos
         np.testing.assert_array_equal(goals[0], videos[schema.SCENE_KEY][len(table["frame_index"]) - 1])
     with pytest.raises(VtdataError, match="recorded for task 'push', not 'wipe_cloth'"):
         dataset_goals(runs["data"], "wipe_cloth")

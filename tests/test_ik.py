@@ -49,7 +49,9 @@ def test_out_of_workspace_target_is_clamped_with_warning(push_env, caplog):
     assert any("outside the workspace" in r.message for r in caplog.records)
     high = np.asarray(push_env.config.ik.workspace_high)
     assert np.all(push_env.wrist.target_pos <= high + 1e-9)
-    assert np.all(np.isfinite(frame.state_vector()))
+    assert all(
+        np.all(np.isfinite(v)) for v in (frame.wrist_pos, frame.wrist_quat, frame.arm_q, frame.hand_q, frame.env_state)
+    )
 
 
 def test_rotation_delta_rotates_the_target(controller):

@@ -4,7 +4,7 @@ import pytest
 from teleop import demos
 from teleop.errors import InvalidName
 from teleop.tasks import TASKS, load, names
-from vtdata.collect import assign_modes, run_episode
+from vtdata.collect.record import assign_modes, run_episode
 
 SEEDS = range(10)
 

@@ -8,12 +8,18 @@ import numpy as np
 import pytest
 
 from teleop.env import EnvConfig
-from vtdata import schema
-from vtdata.collect import RecordConfig, record
-from vtdata.rawlog import RawLogError, RawLogWriter, decode_image, read_messages, stamp_seconds
-from vtdata.rawlog_record import TOPICS, raw_log_path, tactile_topic
-from vtdata.recorder import read_episode_infos
-from vtdata.view import load_episode
+from vtdata.collect.record import RecordConfig, record
+from vtdata.dataset import VtDataset, schema
+from vtdata.dataset.reader import raw_log_path
+from vtdata.ingest.rawlog import (
+    TOPICS,
+    RawLogError,
+    RawLogWriter,
+    decode_image,
+    read_messages,
+    stamp_seconds,
+    tactile_topic,
+)
 
 
 def test_recording_with_raw_log_keeps_every_stream_at_its_rate(tmp_path):
@@ -23,7 +29,8 @@ def test_recording_with_raw_log_keeps_every_stream_at_its_rate(tmp_path):
     messages, stopped = read_messages(raw_log_path(out, 0))
     assert stopped is None
     counts = Counter(m.topic for m in messages)
-    _, table, videos = load_episode(out, 0)
+    _ep = VtDataset(out).episode(0)
+    table, videos = _ep.columns, _ep.videos
     n = len(table["frame_index"])
     assert counts[TOPICS["scene"]] == counts[TOPICS["joints"]] == counts[TOPICS["action"]] == n
     for finger in ("thumb", "index", "middle", "ring"):  # 60 Hz tactile: two samples per 30 Hz frame
@@ -80,14 +87,16 @@ def test_converting_the_raw_logs_gives_the_directly_recorded_dataset(tmp_path, c
     converted = tmp_path / "converted"
     assert cli_main(["convert", *logs, "--out", str(converted)]) == 0
     for e in range(2):
-        _, a_table, a_videos = load_episode(direct, e)
-        _, b_table, b_videos = load_episode(converted, e)
+        _ep = VtDataset(direct).episode(e)
+        a_table, a_videos = _ep.columns, _ep.videos
+        _ep = VtDataset(converted).episode(e)
+        b_table, b_videos = _ep.columns, _ep.videos
         for key in (schema.STATE_KEY, schema.ACTION_KEY, schema.ENV_KEY, schema.FORCE_KEY, schema.SUCCESS_KEY):
             np.testing.assert_array_equal(np.asarray(b_table[key]), np.asarray(a_table[key]), err_msg=key)
         np.testing.assert_allclose(b_table["timestamp"], a_table["timestamp"], atol=1e-6)
         for key, frames in a_videos.items():  # the same images went into the same encoder
             np.testing.assert_array_equal(np.stack(b_videos[key]), np.stack(frames), err_msg=key)
-    assert read_episode_infos(converted) == read_episode_infos(direct)  # seeds, modes, outcomes, lengths
+    assert VtDataset(converted).episodes() == VtDataset(direct).episodes()  # seeds, modes, outcomes, lengths
     capsys.readouterr()
     assert cli_main(["convert", logs[0], "--out", str(converted)]) == 2  # exists: no silent overwrite
     assert "converted" in capsys.readouterr().err
@@ -122,7 +131,8 @@ def test_convert_flags_gaps_and_names_what_is_wrong(tmp_path, capsys):
     assert cli_main(["convert", str(gappy), "--out", str(tmp_path / "g")]) == 0
     text = capsys.readouterr().out
     assert "frames left out" in text and "image:index missed" in text
-    _, table, _ = load_episode(tmp_path / "g", 0)
+    _ep = VtDataset(tmp_path / "g").episode(0)
+    table, _ = _ep.columns, _ep.videos
     assert 0 < len(table["frame_index"]) < 15
     # a missing topic, a scene image of another size, a file that is not an MCAP: one clear error each
     nowrench = _rewrite(log, tmp_path / "nw.mcap", keep=lambda m: m.topic != tactile_topic("ring", "wrench"))
@@ -130,7 +140,7 @@ def test_convert_flags_gaps_and_names_what_is_wrong(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "nw.mcap" in err and "/tactile/ring/wrench" in err and "Traceback" not in err
     small = np.zeros((8, 8, 3), np.uint8)
-    from vtdata.rawlog import encode_png
+    from vtdata.dataset.spec import encode_png
 
     def shrink(m):
         if m.topic == TOPICS["scene"] and m.time > 0.1:
@@ -150,7 +160,8 @@ def test_convert_flags_gaps_and_names_what_is_wrong(tmp_path, capsys):
     (tmp_path / "cut.mcap").write_bytes(data[: int(len(data) * 0.6)])
     assert cli_main(["convert", str(tmp_path / "cut.mcap"), "--out", str(tmp_path / "c")]) == 0
     assert "converted up to where it stops" in capsys.readouterr().out
-    _, table, _ = load_episode(tmp_path / "c", 0)
+    _ep = VtDataset(tmp_path / "c").episode(0)
+    table, _ = _ep.columns, _ep.videos
     assert 0 < len(table["frame_index"]) < 15
 
 
@@ -176,11 +187,12 @@ def test_convert_keeps_a_window_of_tactile_samples(tmp_path):
     out = tmp_path / "push"
     cfg = RecordConfig(task="push", episodes=1, out=out, failure_rate=0.0, max_seconds=0.4, raw_log=True)
     record(cfg, EnvConfig(tactile_rate=60.0), progress=False)
-    from vtdata.convert import convert
+    from vtdata.ingest.convert import ConvertConfig, convert
 
     log = raw_log_path(out, 0)
-    convert([log], tmp_path / "w", tactile_window=2, progress=False)
-    _, table, videos = load_episode(tmp_path / "w", 0)
+    convert(ConvertConfig([log], tmp_path / "w", tactile_window=2), progress=False)
+    _ep = VtDataset(tmp_path / "w").episode(0)
+    table, videos = _ep.columns, _ep.videos
     messages, _ = read_messages(log)
     samples = [m for m in messages if m.topic == tactile_topic("middle", "image")]  # 1 at reset, then 2 per frame
     n = len(table["frame_index"])

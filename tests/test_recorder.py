@@ -16,11 +16,20 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from teleop.errors import InvalidName
 from teleop.tasks import TASKS
-from vtdata import schema
 from vtdata.cli import main as cli_main
-from vtdata.collect import RecordConfig, record
+from vtdata.collect.record import RecordConfig, record
+from vtdata.dataset import VtDataset, schema
+from vtdata.dataset.recorder import repair
 from vtdata.errors import DatasetExists, SchemaMismatch, VtdataError
-from vtdata.recorder import read_episode_infos, repair
+from vtdata.errors import VtdataError as _Unreadable
+
+
+def saved(root: Path) -> int:
+    """Episodes saved in ``root`` so far (0 while it is not a dataset or is being rewritten)."""
+    try:
+        return VtDataset(root).total_episodes
+    except _Unreadable:
+        return 0
 
 
 @pytest.fixture(scope="module")
@@ -82,12 +91,16 @@ def test_state_matches_recorded_actions_and_timestamps(dataset):
 
 
 def test_episode_outcomes_modes_and_backgrounds_are_stored(dataset, capsys):
-    infos = read_episode_infos(dataset)
-    assert [i.episode_index for i in infos] == [0, 1]
+    ds = VtDataset(dataset)
+    infos = ds.episodes()
+    assert [i.index for i in infos] == [0, 1]
     assert sorted(i.mode for i in infos) == ["hover", "success"]
-    meta = json.loads((dataset / "meta/vtdata/recording.json").read_text())
+    assert [i.length for i in infos] == [30, 30] and {i.task for i in infos} == {"push"}
     for finger in ("thumb", "index", "middle", "ring"):
-        assert (dataset / meta["tactile_backgrounds"][finger]).is_file()
+        background = ds.background(finger)
+        assert background.shape == (120, 160, 3) and background.dtype == np.uint8 and background.std() > 5
+    assert ds.recording.env is not None and ds.recording.env.tactile.height == 120
+    assert ds.recording.objects == ("fruit",) and ds.instruction == "Push the pear toward the robot."
     assert cli_main(["info", str(dataset), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["episodes"] == 2 and summary["frames"] == 60 and summary["fps"] == 30
@@ -125,19 +138,23 @@ def test_unknown_task_error_type():
 
 
 def test_resume_refuses_a_different_schema(dataset, tmp_path):
-    from vtdata.recorder import Recorder
+    import dataclasses
 
+    from vtdata.dataset.recorder import Recorder
+
+    spec = VtDataset(dataset).spec
     features = schema.build_features((96, 160), (120, 160), ["fruit.x"])
+    other = dataclasses.replace(spec, features=features)
     with pytest.raises(SchemaMismatch) as info:
-        Recorder(dataset, features, 30, schema.ROBOT_TYPE, exist="resume")
+        Recorder(dataset, other, exist="resume")
     message = str(info.value)
     assert "observation.images.scene" in message and "observation.environment_state" in message
     with pytest.raises(VtdataError, match="holds no dataset"):
-        Recorder(tmp_path / "empty", features, 30, schema.ROBOT_TYPE, exist="resume")
+        Recorder(tmp_path / "empty", other, exist="resume")
 
 
 def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-c", "import sys; from vtdata.cli import main; sys.exit(main())", *args]
+    return [sys.executable, "-m", "vtdata", *args]
 
 
 def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_path):
@@ -151,17 +168,17 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
     )
     deadline = time.time() + 240
     try:
-        while time.time() < deadline and len(read_episode_infos(out)) < 2:
+        while time.time() < deadline and saved(out) < 2:
             time.sleep(0.2)
             assert proc.poll() is None, "recording ended before it could be killed"
         time.sleep(0.5)  # now well inside a later episode
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    saved = len(read_episode_infos(out))
-    assert 2 <= saved < 6
+    n = saved(out)
+    assert 2 <= n < 6
     ds = _load(out)
-    assert ds.num_episodes == saved
+    assert ds.num_episodes == n
     _ = ds[ds.num_frames - 1]  # last frame of the last finished episode decodes
     repair(out)
     result = subprocess.run(
@@ -173,8 +190,8 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
     )
     assert result.returncode == 0, result.stderr[-2000:]
     ds = _load(out)
-    assert ds.num_episodes == saved + 1
-    assert [i.episode_index for i in read_episode_infos(out)] == list(range(saved + 1))
+    assert ds.num_episodes == n + 1
+    assert [i.index for i in VtDataset(out).episodes()] == list(range(n + 1))
     _ = ds[ds.num_frames - 1]
 
 
@@ -187,26 +204,24 @@ def test_ctrl_c_keeps_finished_episodes(tmp_path):
         text=True,
     )
     deadline = time.time() + 240
-    while time.time() < deadline and len(read_episode_infos(out)) < 1:
+    while time.time() < deadline and saved(out) < 1:
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr[-2000:]
     assert "finished episode(s) are saved" in stdout
-    saved = len(read_episode_infos(out))
-    assert saved >= 1
-    assert _load(out).num_episodes == saved
+    n = saved(out)
+    assert n >= 1
+    assert _load(out).num_episodes == n
 
 
 def test_recorded_imprint_strength_follows_the_recorded_normal_force(tmp_path):
     """Decoded tactile video, background-subtracted, rises and falls with observation.tactile_force."""
-    import cv2
-
     out = tmp_path / "full"
     record(RecordConfig(task="push", episodes=1, out=out, seed=0, failure_rate=0.0), progress=False)
     ds = _load(out)
     k = 2  # middle finger
-    background = cv2.imread(str(out / "meta/vtdata/tactile_background_middle.png"))[..., ::-1].astype(float)
+    background = VtDataset(out).background("middle").astype(float)
     strength, normal = [], []
     for i in range(ds.num_frames):
         item = ds[i]

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from teleop.robot import ARM_JOINTS, HAND_JOINTS
-from vtdata import schema
-from vtdata.rawlog import RawLogError
-from vtdata.rig import JOINTS, RigMapping
-from vtdata.view import load_episode
+from vtdata.dataset import VtDataset, schema
+from vtdata.errors import VtdataError
+from vtdata.ingest.rawlog import RawLogError
+from vtdata.ingest.rig import JOINTS, RigMapping
 
 TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
 HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
@@ -116,7 +116,8 @@ def test_a_ros2_rig_recording_converts_through_the_mapping(tmp_path, capsys):
     rec = _write_rig(tmp_path / "rig.mcap")
     out = tmp_path / "ds"
     assert cli_main(["import-rig", str(rec), "--mapping", str(_mapping(tmp_path)), "--out", str(out)]) == 0
-    _, table, videos = load_episode(out, 0)
+    _ep = VtDataset(out).episode(0)
+    table, videos = _ep.columns, _ep.videos
     n = len(table["frame_index"])
     assert n == 30  # 31 camera frames; the last has no next pose for its action
     state = np.asarray(table[schema.STATE_KEY])
@@ -136,12 +137,14 @@ def test_a_ros2_rig_recording_converts_through_the_mapping(tmp_path, capsys):
     # the index sensor drops out for 0.2 s: those frames are left out, not filled with old images
     gappy = _write_rig(tmp_path / "gap.mcap", drop_tactile=True)
     assert cli_main(["import-rig", str(gappy), "--mapping", str(_mapping(tmp_path)), "--out", str(tmp_path / "g")]) == 0
-    _, table, _ = load_episode(tmp_path / "g", 0)
+    _ep = VtDataset(tmp_path / "g").episode(0)
+    table, _ = _ep.columns, _ep.videos
     assert 20 < len(table["frame_index"]) < 28
     # a CompressedImage scene topic decodes to the same frames
     png = _write_rig(tmp_path / "png.mcap", compressed_scene=True)
     assert cli_main(["import-rig", str(png), "--mapping", str(_mapping(tmp_path)), "--out", str(tmp_path / "p")]) == 0
-    _, _, png_videos = load_episode(tmp_path / "p", 0)
+    _ep = VtDataset(tmp_path / "p").episode(0)
+    _, png_videos = _ep.columns, _ep.videos
     np.testing.assert_array_equal(np.stack(png_videos[schema.SCENE_KEY]), np.stack(videos[schema.SCENE_KEY]))
 
 
@@ -159,3 +162,21 @@ def test_rig_import_errors_name_the_problem(tmp_path, capsys):
     nowrist = _mapping(tmp_path, wrist="/franka/pose")
     assert cli_main(["import-rig", str(rec), "--mapping", str(nowrist), "--out", str(tmp_path / "b")]) == 2
     assert "/franka/pose" in capsys.readouterr().err
+
+
+def test_a_rig_dataset_records_its_source_and_mapping(tmp_path):
+    from vtdata.cli import main as cli_main
+
+    rec = _write_rig(tmp_path / "rig.mcap", seconds=0.5)
+    out = tmp_path / "ds"
+    assert cli_main(["import-rig", str(rec), "--mapping", str(_mapping(tmp_path)), "--out", str(out)]) == 0
+    ds = VtDataset(out)
+    assert ds.recording.source == "rig" and ds.recording.env is None and ds.task == "push"
+    assert ds.recording.rig["wrist"] == "/franka/ee_pose" and ds.objects == ["cube"]
+    assert [(r.mode, r.seed) for r in ds.episodes()] == [("rig", 0)]
+    with pytest.raises(VtdataError, match="real rig"):
+        ds.env_config()
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(RawLogError, match=r"bad\.json: not valid JSON"):
+        RigMapping.load(bad)

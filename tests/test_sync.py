@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vtdata.sync import Stream, SyncError, align, frame_clock, windows
+from vtdata.ingest.sync import Stream, SyncError, align, frame_clock, windows
 
 
 def _reference(frame_times, stamps, tol):

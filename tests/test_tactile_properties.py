@@ -1,64 +1,64 @@
-"""Physical properties of the simulated tactile sensor, on a one-pad rig."""
+"""Physical properties of the simulated tactile sensor, on a one-pad bench."""
 
 import numpy as np
 import pytest
 
 from teleop.tactile import TactileConfig
+from teleop.tactile.indenter import INDENTERS, IndenterBench
 from teleop.tactile.moments import imprint_stats
-from teleop.tactile.rig import INDENTERS, TactileRig
 
 QUIET = TactileConfig(noise_std=0.0)
 
 
 @pytest.fixture(scope="module")
-def rigs():
-    return {shape: TactileRig(shape, QUIET) for shape in INDENTERS}
+def benches():
+    return {shape: IndenterBench(shape, QUIET) for shape in INDENTERS}
 
 
 @pytest.mark.parametrize("shape", INDENTERS)
-def test_no_contact_image_is_exactly_the_background(rigs, shape):
-    result = rigs[shape].press(0.0)
-    np.testing.assert_array_equal(result.image, rigs[shape].sensor.background)
+def test_no_contact_image_is_exactly_the_background(benches, shape):
+    result = benches[shape].press(0.0)
+    np.testing.assert_array_equal(result.image, benches[shape].sensor.background)
     assert np.all(result.wrench == 0)
 
 
 def test_noise_model_without_contact():
-    rig = TactileRig("sphere", TactileConfig(noise_std=2.0), seed=3)
-    diff = rig.press(0.0).image.astype(float) - rig.sensor.background
+    bench = IndenterBench("sphere", TactileConfig(noise_std=2.0), seed=3)
+    diff = bench.press(0.0).image.astype(float) - bench.sensor.background
     assert abs(diff.mean()) < 0.1 and 1.5 < diff.std() < 2.5
 
 
 @pytest.mark.parametrize("shape", INDENTERS)
-def test_imprint_area_and_intensity_grow_with_force(rigs, shape):
-    rig = rigs[shape]
+def test_imprint_area_and_intensity_grow_with_force(benches, shape):
+    bench = benches[shape]
     forces = [0.5, 1.0, 2.0, 4.0]
     areas, intensities, normals = [], [], []
     for force in forces:
-        result = rig.press(force, x=0.004)
+        result = bench.press(force, x=0.004)
         areas.append(imprint_stats(result.indentation).area)
-        intensities.append(np.abs(result.image.astype(int) - rig.sensor.background).sum())
+        intensities.append(np.abs(result.image.astype(int) - bench.sensor.background).sum())
         normals.append(result.wrench[0])
     assert np.all(np.diff(areas) > 0), areas
     assert np.all(np.diff(intensities) > 0), intensities
     np.testing.assert_allclose(normals, forces, rtol=0.05)
 
 
-def test_moving_the_contact_moves_the_centroid_the_same_way(rigs):
-    rig = rigs["sphere"]
+def test_moving_the_contact_moves_the_centroid_the_same_way(benches):
+    bench = benches["sphere"]
     xs = np.array([0.0, 0.002, 0.004, 0.006, 0.008])
-    rows = np.array([imprint_stats(rig.press(1.5, x=x).indentation).centroid[0] for x in xs])
+    rows = np.array([imprint_stats(bench.press(1.5, x=x).indentation).centroid[0] for x in xs])
     assert np.all(np.diff(rows) > 0), rows  # toward the tip -> down the image
     slope, intercept = np.polyfit(xs, rows, 1)
     assert np.max(np.abs(rows - (slope * xs + intercept))) < 0.1 * (rows[-1] - rows[0])  # roughly linear
     ys = np.array([-0.005, -0.0025, 0.0, 0.0025, 0.005])
-    cols = np.array([imprint_stats(rig.press(1.5, x=0.004, y=y).indentation).centroid[1] for y in ys])
+    cols = np.array([imprint_stats(bench.press(1.5, x=0.004, y=y).indentation).centroid[1] for y in ys])
     assert np.all(np.diff(cols) > 0), cols
     slope, intercept = np.polyfit(ys, cols, 1)
     assert np.max(np.abs(cols - (slope * ys + intercept))) < 0.1 * (cols[-1] - cols[0])
 
 
-def test_flat_edge_and_corner_are_distinguishable(rigs):
-    stats = {s: imprint_stats(rigs[s].press(3.0, x=0.004).indentation) for s in INDENTERS}
+def test_flat_edge_and_corner_are_distinguishable(benches):
+    stats = {s: imprint_stats(benches[s].press(3.0, x=0.004).indentation) for s in INDENTERS}
     # an edge across the finger: elongated across (major axis along the columns)
     assert stats["edge"].elongation > 1.5
     assert abs(stats["edge"].orientation - np.pi / 2) < 0.3
@@ -72,27 +72,27 @@ def test_flat_edge_and_corner_are_distinguishable(rigs):
 
 
 def test_shear_shifts_the_imprint_in_its_direction():
-    rig = TactileRig("sphere", QUIET)
-    m, d = rig.model, rig.data
-    base = imprint_stats(rig.press(2.0, x=0.004).indentation).centroid
+    bench = IndenterBench("sphere", QUIET)
+    m, d = bench.model, bench.data
+    base = imprint_stats(bench.press(2.0, x=0.004).indentation).centroid
     # drag: the x servo target moves while pressing, friction loads the pad along +x
     d.ctrl[0] = 0.004 + 0.003
     import mujoco
 
     mujoco.mj_step(m, d, nstep=15)
-    _image, wrench = rig.sensor.render(m, d)
+    _image, wrench = bench.sensor.render(m, d)
     assert wrench[1] > 0.1  # shear along +x of the sensor
-    dragged = imprint_stats(rig.sensor.last_indentation).centroid
+    dragged = imprint_stats(bench.sensor.last_indentation).centroid
     assert dragged[0] > base[0]
 
 
 def test_deterministic_for_a_seed_and_no_nan_at_extremes():
-    a = TactileRig("corner", TactileConfig(noise_std=1.5), seed=7).press(2.0, x=0.004).image
-    b = TactileRig("corner", TactileConfig(noise_std=1.5), seed=7).press(2.0, x=0.004).image
+    a = IndenterBench("corner", TactileConfig(noise_std=1.5), seed=7).press(2.0, x=0.004).image
+    b = IndenterBench("corner", TactileConfig(noise_std=1.5), seed=7).press(2.0, x=0.004).image
     np.testing.assert_array_equal(a, b)
-    rig = TactileRig("sphere", QUIET)
-    deep = rig.press(200.0, x=0.004)  # far past the gel thickness
-    grazing = rig.press(0.05, x=0.0, y=0.0105)  # at the side of the pad
+    bench = IndenterBench("sphere", QUIET)
+    deep = bench.press(200.0, x=0.004)  # far past the gel thickness
+    grazing = bench.press(0.05, x=0.0, y=0.0105)  # at the side of the pad
     for result in (deep, grazing):
         assert np.all(np.isfinite(result.indentation)) and np.all(np.isfinite(result.wrench))
     assert deep.indentation.max() <= QUIET.gel_thickness + 1e-9

@@ -9,7 +9,7 @@ from teleop import demos
 from teleop.action import Action
 from teleop.env import EnvConfig, SimEnv
 from teleop.tasks import TASKS
-from vtdata.collect import run_episode
+from vtdata.collect.record import run_episode
 
 MODES = [(task, mode) for task in sorted(TASKS) for mode in demos.modes(task)]
 _envs: dict[str, SimEnv] = {}
@@ -36,7 +36,10 @@ def test_reset_and_step_without_nan(task):
     for _ in range(20):
         dpos = rng.normal(0, 0.005, 3)
         frame = env.step(Action.from_array([*dpos, 1, 0, 0, 0, rng.uniform()]))
-        assert np.all(np.isfinite(frame.state_vector()))
+        assert all(
+            np.all(np.isfinite(v))
+            for v in (frame.wrist_pos, frame.wrist_quat, frame.arm_q, frame.hand_q, frame.env_state)
+        )
         assert np.all(np.isfinite(frame.env_state)) and np.all(np.isfinite(frame.tactile_force))
     assert not frame.success  # random motion does not solve a task
 

@@ -18,11 +18,9 @@ import pytest
 import xdisplay
 
 from teleop.devices.base import TwistConfig
-from vtdata import schema
 from vtdata.cli import main as cli_main
-from vtdata.recorder import read_episode_infos
-from vtdata.teleop_viewer import TeleopViewer
-from vtdata.view import load_episode
+from vtdata.collect.viewer import TeleopViewer
+from vtdata.dataset import VtDataset, schema
 
 pytestmark = pytest.mark.gui
 
@@ -120,9 +118,10 @@ def test_a_person_at_the_viewer_records_what_they_typed(display, tmp_path, monke
     assert not errors, errors
     assert rc == 0
 
-    infos = read_episode_infos(out)
+    infos = VtDataset(out).episodes()
     assert len(infos) == 1 and infos[0].mode == "teleop_success" and infos[0].success
-    meta, table, videos = load_episode(out, 0)
+    _ep = VtDataset(out).episode(0)
+    table, videos = _ep.columns, _ep.videos
     actions = np.asarray(table[schema.ACTION_KEY])
     step = TwistConfig().linear_speed / 30
     assert np.sum(np.isclose(actions[:, 0], step, rtol=1e-4)) >= 20  # +x at full speed while W was typed
@@ -140,7 +139,7 @@ def test_a_person_at_the_viewer_records_what_they_typed(display, tmp_path, monke
     if target := os.environ.get("VTDATA_SCREENSHOT"):
         cv2.imwrite(target, cv2.cvtColor(seen["live"], cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 9])
     height = shot.shape[0]
-    fingers = [k.removeprefix("observation.images.tactile_") for k in meta.video_keys if "tactile_" in k]
+    fingers = VtDataset(out).fingers
     scene = videos[schema.SCENE_KEY][0]
     h, w = scene.shape[:2]
     th, tw = videos[schema.tactile_key(fingers[0])][0].shape[:2]

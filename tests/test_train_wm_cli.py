@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from vtdata.cli import main as cli_main
-from vtdata.collect import RecordConfig, record
+from vtdata.collect.record import RecordConfig, record
 from vtwm.latents import load_cache
 
 

@@ -12,7 +12,7 @@ import pytest
 import rerun.chunk as rrc
 
 from vtdata.cli import main as cli_main
-from vtdata.collect import RecordConfig, record
+from vtdata.collect.record import RecordConfig, record
 
 FINGERS = ("thumb", "index", "middle", "ring")
 
@@ -67,18 +67,18 @@ def test_record_live_view_writes_the_same_layout(tmp_path):
 def test_rollout_beside_ground_truth(tmp_path):
     import rerun as rr
 
-    from viz.blueprint import rollout_blueprint
+    from viz.blueprint import rollouts_blueprint
     from viz.rollout import log_rollout
 
     rec = rr.RecordingStream("vtdata-test", recording_id="rollout")
     path = tmp_path / "rollout.rrd"
-    rec.save(path, default_blueprint=rollout_blueprint())
+    rec.save(path, default_blueprint=rollouts_blueprint(["vt"]))
     real = np.zeros((6, 16, 16, 3), np.uint8)
-    log_rollout(real + 10, real, fps=6.0, start_index=3, recording=rec)
+    log_rollout(real + 10, real, fps=6.0, start_index=3, entity="rollout/vt", recording=rec)
     rec.flush()
     rec.disconnect()
     rows = _rows_per_entity(path)
-    assert rows["/rollout/real"] == rows["/rollout/predicted"] == rows["/rollout/error"] == 6
+    assert rows["/rollout/vt/real"] == rows["/rollout/vt/predicted"] == rows["/rollout/vt/error"] == 6
     with pytest.raises(ValueError, match="must both be"):
         log_rollout(real[:3], real, fps=6.0, recording=rec)
 
@@ -86,7 +86,8 @@ def test_rollout_beside_ground_truth(tmp_path):
 def test_everything_but_viz_imports_without_rerun():
     code = (
         "import sys; sys.modules['rerun'] = None\n"
-        "import teleop, teleop.env, teleop.demos, vtdata.cli, vtdata.collect, vtdata.recorder, vtdata.view\n"
+        "import teleop, teleop.env, teleop.demos, vtdata.cli, vtdata.collect.record, vtdata.dataset.recorder\n"
+        "import vtdata.view, vtdata.dataset.reader\n"
         "print('ok')"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

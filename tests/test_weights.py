@@ -12,11 +12,12 @@ from pathlib import Path
 import pytest
 import torch
 
+from vtwm.checkpoint import load_model
 from vtwm.data import LatentEpisodes
 from vtwm.encoders import ConvAEConfig, ConvAutoencoder
 from vtwm.errors import InvalidWeights
 from vtwm.model import preset
-from vtwm.train import TrainConfig, Trainer, load_model
+from vtwm.train import TrainConfig, Trainer
 from vtwm.weights import load_weights
 
 

@@ -173,7 +173,7 @@ def _small(**kw):
 def test_tiny_model_overfits_one_episode(tmp_path):
     v, a, t = _episode()
     data = LatentEpisodes([v], [a], [t], "synthetic")
-    cfg = TrainConfig(steps=400, batch_size=4, lr=1e-2, warmup=10, horizon=2, val_fraction=0.0, ckpt_every=10_000)
+    cfg = TrainConfig(steps=400, batch_size=4, lr=1e-2, warmup=10, horizon=2, val_fraction=0.0, save_every=10_000)
     rows = Trainer(data, _small(), cfg, tmp_path).fit(progress=False)
     first, last = rows[0]["loss"], np.mean([r["loss"] for r in rows[-10:]])
     assert first / last >= 10, (first, last)
@@ -184,7 +184,7 @@ def test_tiny_model_overfits_one_episode(tmp_path):
 def test_resume_reproduces_the_next_loss(tmp_path):
     episodes = [_episode(seed=s) for s in range(4)]
     data = LatentEpisodes([e[0] for e in episodes], [e[1] for e in episodes], [e[2] for e in episodes], "synthetic")
-    cfg = TrainConfig(steps=12, batch_size=2, warmup=2, horizon=2, val_fraction=0.25, eval_every=6, ckpt_every=6)
+    cfg = TrainConfig(steps=12, batch_size=2, warmup=2, horizon=2, val_fraction=0.25, eval_every=6, save_every=6)
     full = Trainer(data, _small(), cfg, tmp_path / "full").fit(progress=False)
     Trainer(data, _small(), cfg, tmp_path / "part").fit(progress=False, stop_at=6)  # interrupted at step 6
     resumed = Trainer(data, _small(), cfg, tmp_path / "part")
@@ -216,7 +216,7 @@ def _ddp_worker(rank, world, port, out, result):
     torch.set_num_threads(1)
     episodes = [_episode(seed=s) for s in range(4)]
     data = LatentEpisodes([e[0] for e in episodes], [e[1] for e in episodes], [e[2] for e in episodes], "synthetic")
-    cfg = TrainConfig(steps=3, batch_size=2, warmup=1, horizon=2, val_fraction=0.0, ckpt_every=3)
+    cfg = TrainConfig(steps=3, batch_size=2, warmup=1, horizon=2, val_fraction=0.0, save_every=3)
     trainer = Trainer(data, _small(), cfg, out)
     trainer.fit(progress=False)
     result[rank] = torch.cat([p.detach().flatten() for p in trainer.model.parameters()]).numpy()
@@ -270,7 +270,7 @@ def test_fine_tuned_tactile_encoder_trains_with_the_predictor_and_resumes_exactl
     data = _frame_episodes()
     mcfg = preset("tiny", vision_tokens=4, tactile_tokens=2 * 16, tactile_dim=8, context=6)
     cfg = TrainConfig(
-        steps=40, batch_size=2, warmup=2, horizon=2, val_fraction=0.34, eval_every=20, ckpt_every=20,
+        steps=40, batch_size=2, warmup=2, horizon=2, val_fraction=0.34, eval_every=20, save_every=20,
         finetune_tactile=True, tactile_lr_scale=1.0, target_momentum=0.9, lr=3e-3,
     )  # fmt: skip
     pretrain = np.concatenate(data.tactile_frames)

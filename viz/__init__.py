@@ -1,1 +1,1 @@
-"""viz: Rerun views of episodes and rollouts (issue 5). Imported only where something is shown."""
+"""viz: Rerun views of episodes and rollouts. Imported only where something is shown."""

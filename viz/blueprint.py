@@ -34,16 +34,6 @@ def episode_blueprint(fingers: Sequence[str]) -> rrb.Blueprint:
     )
 
 
-def rollout_blueprint(entity: str = "rollout") -> rrb.Blueprint:
-    """Real and imagined frames side by side."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(origin=f"{entity}/real", name="real"),
-            rrb.Spatial2DView(origin=f"{entity}/predicted", name="imagined"),
-        )
-    )
-
-
 def rollouts_blueprint(models: Sequence[str], entity: str = "rollout") -> rrb.Blueprint:
     """One row per model: real and imagined frames side by side, and the per-frame error."""
     rows = [

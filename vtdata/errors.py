@@ -13,3 +13,11 @@ class DatasetExists(VtdataError):
 
 class SchemaMismatch(VtdataError):
     """A frame or an existing dataset does not match the expected features; lists every mismatch."""
+
+
+class NotADataset(VtdataError):
+    """A folder that is not a (loadable) LeRobot dataset."""
+
+
+class MetadataMissing(VtdataError):
+    """A LeRobot dataset without vtdata's recording metadata; the message says how to restore it."""

@@ -1,1 +1,1 @@
-"""vtwm: the visuo-tactile world model (issue 6)."""
+"""vtwm: the visuo-tactile world model."""

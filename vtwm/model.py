@@ -185,6 +185,7 @@ class WorldModel(nn.Module):
             self.register_buffer("tactile_pos", sinusoidal(cfg.tactile_tokens, w), persistent=False)
             self.tactile_out = nn.Linear(w, cfg.tactile_dim)
         self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.depth))
+        self._block_list: list[Block] = [b for b in self.blocks if isinstance(b, Block)]  # typed view, same modules
         self.norm = nn.LayerNorm(w)
         self.vision_out = nn.Linear(w, cfg.vision_dim)
         self.apply(self._init)
@@ -298,18 +299,18 @@ class WorldModel(nn.Module):
         a = self._embed_actions(actions)  # (K, C-1+H, A, W)
         per_layer = []
         k_total = a.shape[0]
-        for block in self.blocks:
+        for block in self._block_list:
             a = block.act(a, window)
             keys, values = block.action_memory(a)  # (K*T, H, A, Dh): every step's, in one call
             per_layer.append((keys.unflatten(0, (k_total, -1)), values.unflatten(0, (k_total, -1))))
         caches: list[Cache] = [None] * len(self.blocks)
         steps = c - 1 + horizon
-        weights = [block.step_weights(steps, self.config.state_tokens) for block in self.blocks]
+        weights = [block.step_weights(steps, self.config.state_tokens) for block in self._block_list]
         out_v, out_t = [], []
         v, t = vis[:, :1], tac[:, :1] if tac is not None else None
         for n in range(steps):
             x = self._embed_state(v, t)  # (K, 1, S, W)
-            for i, block in enumerate(self.blocks):
+            for i, block in enumerate(self._block_list):
                 memory = (per_layer[i][0][:, n], per_layer[i][1][:, n])  # (K, H, A, Dh)
                 x, caches[i] = block.step(x, memory, caches[i], n, window, weights[i])
             pv, pt = self._heads(x)

@@ -3,8 +3,8 @@
 Data are latent episodes at 6 Hz (see :class:`vtwm.data.LatentEpisodes`); batches are windows of ``context``
 frames, used whole for teacher forcing and, from their first ``context - horizon`` frames, for the
 sampling loss.
-Multi-GPU: ``torchrun --nproc_per_node N -m vtwm.train ...`` runs the same loop under
-DistributedDataParallel (one process per GPU; the batch size is per process).
+Multi-GPU: the same loop runs under DistributedDataParallel when launched by ``torchrun`` (one process
+per GPU; the batch size is per process), e.g. ``torchrun --nproc_per_node 8 $(which vtdata) train-wm ...``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import json
 import logging
 import math
 import os
+import signal
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -20,11 +22,12 @@ import torch
 from torch.nn import functional as F  # noqa: N812
 from tqdm import tqdm
 
+from vtwm.checkpoint import load_checkpoint
 from vtwm.data import LatentEpisodes
+from vtwm.encoders.base import FrameEncoder
 from vtwm.encoders.finetune import TactileFinetuner
-from vtwm.errors import InvalidWeights
+from vtwm.errors import VtwmError
 from vtwm.model import ConfigError, WMConfig, WorldModel
-from vtwm.weights import load_weights, require_keys
 
 logger = logging.getLogger(__name__)
 
@@ -38,14 +41,14 @@ class TrainConfig:
         batch_size: Windows per step (per process under DDP).
         lr: Peak learning rate.
         min_lr: Learning rate at the end of the cosine decay.
-        warmup: Linear warmup steps.
+        warmup: Linear warmup steps (default: min(100, steps // 10)).
         weight_decay: AdamW weight decay.
         betas: AdamW betas.
         horizon: Steps rolled out on the model's own predictions for the sampling loss (paper: 3..5).
         sampling_weight: Weight of the sampling loss relative to teacher forcing (paper: equal).
         val_fraction: Share of episodes held out for validation (split by episode).
         eval_every: Steps between validation passes.
-        ckpt_every: Steps between checkpoints.
+        save_every: Steps between checkpoints (one is also written at the end, and on SIGINT/SIGTERM).
         seed: Seed of initialization, split and batch sampling.
         grad_clip: Gradient norm clip (0: off).
         finetune_tactile: Train the tactile encoder too (needs the cache's tactile frames), reading
@@ -58,14 +61,14 @@ class TrainConfig:
     batch_size: int = 16
     lr: float = 1e-3
     min_lr: float = 1e-5
-    warmup: int = 100
+    warmup: int | None = None
     weight_decay: float = 0.01
     betas: tuple[float, float] = (0.9, 0.95)
     horizon: int = 3
     sampling_weight: float = 1.0
     val_fraction: float = 0.1
     eval_every: int = 200
-    ckpt_every: int = 500
+    save_every: int = 500
     seed: int = 0
     grad_clip: float = 1.0
     finetune_tactile: bool = False
@@ -74,7 +77,13 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1:
-            raise ConfigError("steps and batch_size must be >= 1")
+            raise ConfigError(f"steps and batch_size must be >= 1, got {self.steps} and {self.batch_size}")
+        if self.warmup is None:
+            self.warmup = min(100, self.steps // 10)
+        if self.save_every < 1 or self.eval_every < 1:
+            raise ConfigError(f"save_every and eval_every must be >= 1, got {self.save_every} and {self.eval_every}")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ConfigError(f"lr must be a finite number > 0, got {self.lr}")
         if not 0 <= self.min_lr <= self.lr:
             raise ConfigError(f"need 0 <= min_lr <= lr, got min_lr={self.min_lr}, lr={self.lr}")
         if not 0 <= self.warmup < self.steps:
@@ -99,40 +108,12 @@ def _init_distributed() -> tuple[int, int]:
     return dist.get_rank(), dist.get_world_size()
 
 
-def load_model(path: Path, device: str = "cpu") -> tuple[WorldModel, dict]:
-    """A trained world model (eval mode) and its checkpoint (configs, encoder identity, tuned tactile
-    encoder state under ``tactile_encoder``, or None)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(
-            f"No checkpoint at {path}; train one with `vtdata train-wm --out RUN` (it writes RUN/ckpt.pt)"
-        )
-    ckpt = load_checkpoint(path, device)
-    try:
-        model = WorldModel(WMConfig(**ckpt["model_config"])).to(device)
-        model.load_state_dict(ckpt["model"])
-    except (TypeError, RuntimeError) as exc:
-        raise InvalidWeights(
-            f"{path} is not a valid world-model checkpoint: {str(exc).splitlines()[0][:300]}"
-        ) from None
-    return model.eval(), ckpt
-
-
-CHECKPOINT_KEYS = ("model", "optimizer", "step", "model_config", "train_config", "encoder_identity")
-
-
-def load_checkpoint(path: Path, device: str | torch.device = "cpu") -> dict:
-    """The checkpoint dict in ``path``, loaded without unpickling anything but tensors and containers."""
-    ckpt = load_weights(path, "world-model checkpoint", device)
-    require_keys(ckpt, CHECKPOINT_KEYS, path, "world-model checkpoint")
-    return ckpt
-
-
 def get_lr(step: int, cfg: TrainConfig) -> float:
     """Learning rate at ``step``: linear warmup to ``lr``, then cosine decay to ``min_lr`` at ``steps``."""
-    if step < cfg.warmup:
-        return cfg.lr * (step + 1) / cfg.warmup
-    progress = min(1.0, (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    warmup = int(cfg.warmup or 0)
+    if step < warmup:
+        return cfg.lr * (step + 1) / warmup
+    progress = min(1.0, (step - warmup) / max(1, cfg.steps - warmup))
     return cfg.min_lr + 0.5 * (1.0 + math.cos(math.pi * progress)) * (cfg.lr - cfg.min_lr)
 
 
@@ -148,10 +129,12 @@ def losses(
     """
     vision, actions, tactile = batch["vision"], batch["actions"], batch.get("tactile")
     target = batch.get("tactile_target", tactile)
+    if tactile is not None:
+        assert target is not None
     out: dict[str, torch.Tensor] = {}
     pv, pt = model(vision[:, :context], actions[:, :context], tactile[:, :context] if tactile is not None else None)
     out["tf_vision"] = F.l1_loss(pv[:, :-1], vision[:, 1:context])  # (B, context-1, Sv, Dv)
-    if tactile is not None and pt is not None:
+    if tactile is not None and target is not None and pt is not None:
         out["tf_tactile"] = F.l1_loss(pt[:, :-1], target[:, 1:context])
     if horizon > 0:
         # roll out from a context of `context - horizon` true frames on the model's own (detached) predictions
@@ -167,7 +150,7 @@ def losses(
                 st.append(qt[:, -1])
                 tac = torch.cat([tac, qt[:, -1:].detach()], dim=1)
         out["sample_vision"] = F.l1_loss(torch.stack(sv, 1), vision[:, start : start + horizon])
-        if st:
+        if st and target is not None:
             out["sample_tactile"] = F.l1_loss(torch.stack(st, 1), target[:, start : start + horizon])
     return out
 
@@ -214,7 +197,7 @@ class Trainer:
         model_config: WMConfig,
         config: TrainConfig,
         out: Path,
-        tactile_encoders: list[object] | None = None,
+        tactile_encoders: Sequence[FrameEncoder] | None = None,
         meta: dict | None = None,
     ) -> None:
         if model_config.use_tactile and not data.tactile:
@@ -356,26 +339,28 @@ class Trainer:
     def fit(self, progress: bool = True, stop_at: int | None = None) -> list[dict[str, float]]:
         """Train up to ``config.steps`` (or pause at ``stop_at``, checkpointed), logging to ``log.jsonl``.
 
+        SIGINT and SIGTERM end the step under way, write a checkpoint and raise
+        :class:`TrainingInterrupted`, so at most one step is lost. Log rows past the checkpoint a
+        crash left behind are dropped before training goes on, so the log matches the run.
+
         Returns the log rows of this call.
         """
         end = self.cfg.steps if stop_at is None else min(stop_at, self.cfg.steps)
         if self.rank != 0:
             progress = False
-        (self.out / "config.json").write_text(
-            json.dumps(
-                {
-                    "model": asdict(self.mcfg),
-                    "train": asdict(self.cfg),
-                    "encoder": self.data.identity,
-                    "meta": self.meta,
-                },
-                indent=2,
-            )
-        )
+        if self.rank == 0:
+            config = {
+                "model": asdict(self.mcfg),
+                "train": asdict(self.cfg),
+                "encoder": self.data.identity,
+                "meta": self.meta,
+            }
+            (self.out / "config.json").write_text(json.dumps(config, indent=2))
+            self._trim_log()
         rows = []
         bar = tqdm(total=self.cfg.steps, initial=self.step, desc="train-wm", disable=not progress)
-        with open(self.out / "log.jsonl", "a") as log:
-            while self.step < end:
+        with _StopSignals() as stop, open(self.out / "log.jsonl", "a") as log:
+            while self.step < end and not stop.received:
                 row = self.train_step()
                 if self.step % self.cfg.eval_every == 0 or self.step == self.cfg.steps:
                     row.update(self.validate())
@@ -384,7 +369,55 @@ class Trainer:
                     log.write(json.dumps(row) + "\n")
                 bar.update(1)
                 bar.set_postfix(loss=f"{row['loss']:.4f}")
-                if self.step % self.cfg.ckpt_every == 0 or self.step == end:
+                if self.step % self.cfg.save_every == 0 or self.step == end:
                     self.save()
+            if stop.received and self.step < end:
+                self.save()
+                log.flush()
+                bar.close()
+                raise TrainingInterrupted(self.step, self.out / "ckpt.pt", stop.received[0])
         bar.close()
         return rows
+
+    def _trim_log(self) -> None:
+        path = self.out / "log.jsonl"
+        if not path.is_file():
+            return
+        lines = path.read_text().splitlines()
+        keep = []
+        for line in lines:
+            try:
+                if int(json.loads(line)["step"]) <= self.step:
+                    keep.append(line)
+            except (ValueError, KeyError, TypeError):
+                continue
+        if len(keep) != len(lines):
+            path.write_text("".join(k + "\n" for k in keep))
+
+
+class TrainingInterrupted(VtwmError):
+    """Training stopped on a signal after writing a checkpoint; ``--resume`` continues it exactly."""
+
+    def __init__(self, step: int, checkpoint: Path, signum: int) -> None:
+        super().__init__(f"interrupted at step {step} ({signal.Signals(signum).name}); checkpoint {checkpoint}")
+        self.step, self.checkpoint, self.signum = step, checkpoint, signum
+
+
+class _StopSignals:
+    """Records SIGINT/SIGTERM instead of acting on them while training (main thread only)."""
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> _StopSignals:
+        try:
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._previous[s] = signal.signal(s, lambda signum, _frame: self.received.append(signum))
+        except ValueError:  # not the main thread
+            pass
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)  # type: ignore[arg-type]

@@ -86,7 +86,7 @@ class Demonstrator(abc.ABC):
         self.ctrl_dt = ctrl_dt
         self.rng = np.random.default_rng(seed)
         self.waypoints: list[Waypoint] = []
-        self._cursor_pos = np.zeros(3)
+        self._cursor_pos: np.ndarray = np.zeros(3)
         self._cursor_quat = np.array([1.0, 0.0, 0.0, 0.0])
         self._index = 0
         self._held = 0.0

@@ -64,8 +64,8 @@ class TwistDevice:
 
     def __init__(self, config: TwistConfig | None = None) -> None:
         self.config = config or TwistConfig()
-        self.linear = np.zeros(3)  # world x, y, z in [-1, 1]
-        self.angular = np.zeros(3)  # roll, pitch, yaw in [-1, 1]
+        self.linear: np.ndarray = np.zeros(3)  # world x, y, z in [-1, 1]
+        self.angular: np.ndarray = np.zeros(3)  # roll, pitch, yaw in [-1, 1]
         self.hand_rate = 0.0  # -1 opening .. +1 closing
         self.hand = 0.0
         self.scale = 1.0

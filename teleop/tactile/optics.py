@@ -64,7 +64,9 @@ def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[floa
     grad_c = np.gradient(indentation, axis=1) * np.float32(-1.0 / pixel_size[1])
     inv_norm = 1.0 / np.sqrt(grad_r * grad_r + grad_c * grad_c + np.float32(1.0))
     response = np.empty((*indentation.shape, 3), dtype=np.float32)  # (H, W, LED)
-    for k, (lr, lc, lz) in enumerate(led_directions(config).astype(np.float32)):
+    directions = led_directions(config).astype(np.float32)
+    for k in range(len(directions)):
+        lr, lc, lz = np.float32(directions[k, 0]), np.float32(directions[k, 1]), np.float32(directions[k, 2])
         response[..., k] = (lz - grad_r * lr - grad_c * lc) * inv_norm - lz  # cos(n, l) - cos(n0, l)
     gains = (config.light_gain * LED_COLORS).astype(np.float32)  # (LED, RGB)
     delta = (response.reshape(-1, 3) @ gains).reshape(response.shape)

@@ -7,7 +7,7 @@ import numpy as np
 
 from teleop.robot import FINGERS
 from teleop.tactile.config import TactileConfig
-from teleop.tactile.rig import INDENTERS, TactileRig
+from teleop.tactile.indenter import INDENTERS, IndenterBench
 
 SHEET_FORCES = (0.5, 1.5, 4.0)  # [N]
 
@@ -28,10 +28,10 @@ def contact_sheet(
     for finger in fingers:
         rows = []
         for shape in INDENTERS:
-            rig = TactileRig(shape, config, seed=0, finger=finger)
+            bench = IndenterBench(shape, config, seed=0, finger=finger)
             tiles = []
             for force in SHEET_FORCES:
-                tile = rig.press(force, x=x).image.copy()
+                tile = bench.press(force, x=x).image.copy()
                 cv2.putText(
                     tile,
                     f"{shape} {force:g} N",

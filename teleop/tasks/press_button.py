@@ -88,13 +88,6 @@ class PressButtonTask(Task):
         """How far the cap is pressed in [m]."""
         return float(-data.qpos[self._joint_adr])
 
-    def cap_top(self, model: mujoco.MjModel) -> np.ndarray:
-        """World position of the centre of the cap's top face at rest [m]."""
-        cfg = self.config
-        pos = model.body_pos[self._housing].copy()
-        pos[2] += cfg.housing_half[2] + 2 * cfg.cap_half_height
-        return pos
-
     def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
         """Latched: true from the first frame the cap travels past its click point."""
         self._clicked = self._clicked or self.press_depth(data) >= self.config.click

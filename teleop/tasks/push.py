@@ -82,7 +82,7 @@ class PushTask(Task):
             mass=0,
             rgba=[0.35, 0.22, 0.1, 1],
         )
-        self._start = np.zeros(3)
+        self._start: np.ndarray = np.zeros(3)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config

@@ -71,7 +71,7 @@ class WipeClothTask(Task):
             condim=3,
             friction=[cfg.table_friction, cfg.table_friction, 0.005, 0.0001, 0.0001],
         )
-        self._start = np.zeros(3)
+        self._start: np.ndarray = np.zeros(3)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config

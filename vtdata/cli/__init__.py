@@ -1,66 +1,83 @@
-"""The ``vtdata`` command line: one thin module per command."""
+"""The ``vtdata`` command line: one thin module per command, its flags derived from the config dataclasses.
+
+Only the command being run is imported (each pulls in what it needs: the simulator, LeRobot, torch),
+so ``vtdata --help`` and an early error stay quick.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
 
-from vtdata.cli import (
-    convert,
-    encode,
-    eval_plan,
-    eval_rollouts,
-    import_rig,
-    info,
-    record,
-    tactile_sheet,
-    tasks,
-    teleop,
-    train_encoder,
-    train_wm,
-    view,
-)
-
-COMMANDS = {
-    "record": record,
-    "teleop": teleop,
-    "info": info,
-    "tasks": tasks,
-    "tactile-sheet": tactile_sheet,
-    "view": view,
-    "convert": convert,
-    "import-rig": import_rig,
-    "train-encoder": train_encoder,
-    "encode": encode,
-    "train-wm": train_wm,
-    "eval-plan": eval_plan,
-    "eval-rollouts": eval_rollouts,
+COMMANDS: dict[str, tuple[str, str]] = {
+    "record": ("record", "record scripted demonstrations into a LeRobot dataset"),
+    "teleop": ("teleop", "teleoperate the robot and record episodes"),
+    "info": ("info", "summarize a dataset (and check it with --check)"),
+    "tasks": ("tasks", "list the tasks"),
+    "tactile-sheet": ("tactile_sheet", "render a contact sheet of tactile images"),
+    "view": ("view", "show episodes in Rerun"),
+    "convert": ("convert", "convert raw MCAP logs into a LeRobot dataset"),
+    "import-rig": ("import_rig", "import real-rig ROS 2 MCAP recordings"),
+    "upgrade": ("upgrade", "rewrite a dataset of an earlier vtdata into the current layout"),
+    "train-encoder": ("train_encoder", "train the offline encoders"),
+    "encode": ("encode", "encode a dataset into a latent cache"),
+    "train-wm": ("train_wm", "train the world model"),
+    "eval-plan": ("eval_plan", "plan with world models in the simulator and report success rates"),
+    "eval-rollouts": ("eval_rollouts", "score imagined rollouts: object permanence and causal compliance"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; the flags of the command named in ``argv`` (all commands' when None) are added."""
     parser = argparse.ArgumentParser(prog="vtdata", description="Visuo-tactile robot datasets and world models.")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, module in COMMANDS.items():
-        module.add_parser(sub, name)
+    chosen = None if argv is None else next((a for a in argv if not a.startswith("-")), "")
+    for name, (module, text) in COMMANDS.items():
+        command = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
+        if chosen is None or chosen == name:
+            importlib.import_module(f"vtdata.cli.{module}").add_arguments(command)
     return parser
+
+
+def _opens_window(argv: Sequence[str]) -> bool:
+    """Whether the command is the keyboard teleop session, whose viewer needs a window (GLFW)."""
+    words = [a for a in argv if not a.startswith("-")]
+    if not words or words[0] != "teleop":
+        return False
+    device = "keyboard"
+    for i, arg in enumerate(argv):
+        if arg == "--device" and i + 1 < len(argv):
+            device = argv[i + 1]
+        elif arg.startswith("--device="):
+            device = arg.split("=", 1)[1]
+    return device == "keyboard"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("SVT_LOG", "1")  # keep the AV1 encoder quiet
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not (args.command == "teleop" and args.device == "keyboard"):  # the viewer needs a window (GLFW)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not _opens_window(argv):  # set before any command module imports MuJoCo (it reads this once)
         os.environ.setdefault("MUJOCO_GL", "egl")
+    from teleop.errors import TeleopError
+    from vtdata.errors import VtdataError
+
+    try:
+        parser = build_parser(argv)
+    except (VtdataError, TeleopError) as exc:  # a command's defaults failed to build
+        print(f"vtdata: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:  # argparse printed its one-line usage error (or --help)
+        return int(exit_.code or 0)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
-    from teleop.errors import TeleopError
-    from vtdata.errors import VtdataError
     from vtwm.errors import VtwmError
 
     try:

@@ -5,39 +5,32 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from vtdata.cli.fields import add_fields, from_args
+from vtdata.eval.plan import PlanEvalConfig
+from vtwm.cem import CEMConfig
 
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(
-        name,
-        help="plan with world models in the simulator and report success rates",
-        description="For each checkpoint, plan by CEM in the model's imagination towards a goal image and execute "
-        "the plan in the simulator, over seeded initial states; writes OUT (JSON), OUT.md and OUT.png.",
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "For each checkpoint, plan by CEM in the model's imagination towards a goal image and execute "
+        "the plan in the simulator, over seeded initial states; writes OUT (JSON), OUT.md and OUT.png."
     )
     parser.add_argument(
         "--task", nargs="+", required=True, help="task name(s) (see `vtdata tasks`); several give one table"
     )
     parser.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one or more RUN/ckpt.pt")
-    parser.add_argument("--out", type=Path, default=Path("report.json"), help="report file (default report.json)")
+    parser.add_argument("--out", type=Path, default=Path("report.json"), help="report file (default: report.json)")
     parser.add_argument(
         "--dataset", type=Path, nargs="+", help="the training dataset(s) (default: those the checkpoint names)"
     )
-    parser.add_argument("--trials", type=int, default=10, help="initial states (default 10)")
-    parser.add_argument("--attempts", type=int, default=3, help="plans per trial, each with fresh context (default 3)")
-    parser.add_argument("--mpc", action="store_true", help="replan after every executed 6 Hz step")
-    parser.add_argument("--seed", type=int, default=10_000, help="first trial seed (default 10000)")
-    parser.add_argument("--goal", default="demo", help="goal images: demo (default) or dataset (needs --goal-dataset)")
+    add_fields(parser, PlanEvalConfig, skip=("task", "goal_dataset", "cem"))
     parser.add_argument(
         "--goal-dataset",
         type=Path,
         nargs="+",
         help="held-out episodes whose successful last frames are goals (one dataset per task)",
     )
-    parser.add_argument("--population", type=int, default=36, help="CEM candidates per iteration (default 36)")
-    parser.add_argument("--iterations", type=int, default=10, help="CEM iterations (default 10)")
-    parser.add_argument("--horizon", type=int, default=12, help="planned 6 Hz steps (default 12 = 2 s)")
-    parser.add_argument(
-        "--exact-rollout", action="store_true", help="rerun the model over its window every imagined step (~5x slower)"
-    )
+    add_fields(parser, CEMConfig, ["population", "iterations", "horizon", "elites", "init_std"])
     parser.add_argument(
         "--view", action="store_true", help="log each trial's first plan, imagined vs executed, to Rerun"
     )
@@ -48,36 +41,33 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from teleop.errors import InvalidName
     from teleop.tasks import names as task_names
-    from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+    from vtdata.eval.plan import evaluate_plans
     from vtdata.eval.report import model_names, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
-    from vtwm.cem import CEMConfig
 
     for task in args.task:  # every name checked before the first trial runs
         if task not in task_names():
             raise InvalidName("task", task, task_names())
-    cem = CEMConfig(population=args.population, iterations=args.iterations, horizon=args.horizon)
+    cem = from_args(CEMConfig, args, seed=0)
     view = args.view or args.save is not None
     traces: dict[str, list[dict]] = {}
     reports, roots = {}, []
-    for task in dict.fromkeys(args.task):
-        goal_dataset = _goal_dataset(args.goal_dataset, task) if args.goal == "dataset" else None
-        cfg = PlanEvalConfig(
+    configs = {
+        task: from_args(
+            PlanEvalConfig,
+            args,
             task=task,
-            trials=args.trials,
-            attempts=args.attempts,
-            mpc=args.mpc,
-            seed=args.seed,
-            goal=args.goal,
-            goal_dataset=goal_dataset,
-            exact_rollout=args.exact_rollout,
+            goal_dataset=_goal_dataset(args.goal_dataset, task) if args.goal == "dataset" else None,
             cem=cem,
         )
+        for task in dict.fromkeys(args.task)
+    }
+    for task, cfg in configs.items():
         models = {}
         for name, ckpt in zip(model_names(args.checkpoint), args.checkpoint, strict=True):
             trace = traces.setdefault(f"{task}/{name}" if len(args.task) > 1 else name, [])
             models[name] = evaluate_plans(ckpt, cfg, args.dataset, trace=trace if view else None)
             roots.append(Path(models[name]["dataset"]))
-        reports[task] = plan_report(task, args.trials, args.mpc, models)
+        reports[task] = plan_report(task, cfg.trials, cfg.mpc, models)
     report = reports[args.task[0]] if len(reports) == 1 else tasks_plan_report(reports)
     paths = write_report(report, args.out, plan_markdown(report), plan_plot(report))
     if view:
@@ -91,12 +81,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _goal_dataset(candidates: list[Path] | None, task: str) -> Path | None:
     """The one of ``candidates`` recorded for ``task`` (None when none are given: the config says so)."""
+    from vtdata.dataset.reader import VtDataset, dataset_for_task
     from vtdata.errors import VtdataError
-    from vtdata.latents import dataset_for_task, dataset_task
 
     if not candidates:
         return None
     if (root := dataset_for_task(candidates, task)) is not None:
         return root
-    found = ", ".join(f"{r} ({dataset_task(r)})" for r in candidates)
+    found = ", ".join(f"{r} ({VtDataset(r).task})" for r in candidates)
     raise VtdataError(f"no --goal-dataset was recorded for task {task!r}: {found}")

@@ -5,25 +5,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from vtdata.cli.fields import add_fields, from_args
+from vtdata.eval.rollouts import RolloutEvalConfig
 
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(
-        name,
-        help="score imagined rollouts: object permanence and causal compliance",
-        description="Roll each checkpoint out under the recorded actions of held-out episodes and compare the "
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Roll each checkpoint out under the recorded actions of held-out episodes and compare the "
         "imagined objects' image trajectories (read by a linear probe) with the real ones (normalized Fréchet "
-        "distance, lower is better); a paired t-test when two checkpoints are given. Writes OUT, OUT.md, OUT.png.",
+        "distance, lower is better); a paired t-test when two checkpoints are given. Writes OUT, OUT.md, OUT.png."
     )
     parser.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one or more RUN/ckpt.pt")
     parser.add_argument(
         "--dataset", type=Path, nargs="+", help="the training dataset(s) (default: those the checkpoint names)"
     )
     parser.add_argument("--out", type=Path, default=Path("rollouts.json"), help="report file (default rollouts.json)")
-    parser.add_argument("--context", type=int, default=2, help="true 6 Hz frames before each segment (default 2)")
-    parser.add_argument("--horizon", type=int, default=12, help="imagined 6 Hz steps per segment (default 12)")
-    parser.add_argument(
-        "--tracker", default="probe", help="probe (default: a linear probe on latents) or cotracker:FOLDER_OR_HUB_ID"
-    )
+    add_fields(parser, RolloutEvalConfig)
     parser.add_argument("--view", action="store_true", help="log imagined vs real rollouts to Rerun")
     parser.add_argument("--save", type=Path, help="with --view: write the recording to this .rrd file")
     parser.set_defaults(run=run)
@@ -31,9 +28,9 @@ def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vtdata.eval.report import by_task, model_names, write_report
-    from vtdata.eval.rollouts import METRICS, RolloutEvalConfig, evaluate_rollouts, rollout_markdown
+    from vtdata.eval.rollouts import METRICS, evaluate_rollouts, rollout_markdown
 
-    cfg = RolloutEvalConfig(context=args.context, horizon=args.horizon, tracker=args.tracker)
+    cfg = from_args(RolloutEvalConfig, args)
     names = model_names(args.checkpoint)
     report = evaluate_rollouts(args.checkpoint, names, args.dataset, cfg)
     per_task = by_task(report)

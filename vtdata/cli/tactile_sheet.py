@@ -6,12 +6,10 @@ import argparse
 from pathlib import Path
 
 
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(
-        name,
-        help="render a contact sheet of tactile images",
-        description="Press a sphere, an edge, a corner and a flat face into each fingertip pad at three forces "
-        "and save the tactile images as one PNG.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Press a sphere, an edge, a corner and a flat face into each fingertip pad at three forces "
+        "and save the tactile images as one PNG."
     )
     parser.add_argument("--out", type=Path, default=Path("tactile_sheet.png"), help="PNG file to write")
     parser.add_argument("--finger", action="append", help="finger(s) to show (default: all four)")

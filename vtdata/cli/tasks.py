@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(name, help="list the tasks", description="List the registered tasks.")
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = "List the registered tasks with their demonstrator modes."
     parser.set_defaults(run=run)
 
 

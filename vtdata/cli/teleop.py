@@ -4,32 +4,26 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
+from vtdata.cli.fields import add_fields, from_args
 from vtdata.cli.options import add_exist_options, exist_mode
+from vtdata.collect.session import DEVICES, TeleopConfig
 
-DEVICES = ("keyboard", "spacemouse", "gamepad", "keyscript:FILE")
 
-
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(
-        name,
-        help="teleoperate the robot and record episodes",
-        description="Drive the Franka + Allegro with a device and record episodes with the same recorder as "
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Drive the Franka + Allegro with a device and record episodes with the same recorder as "
         "`vtdata record`. keyboard opens the MuJoCo viewer (keys: W/S A/D R/F move, J/L I/K Q/E turn, H hand, "
         "=/- speed, B start/stop recording, Y/N mark success/failure, X discard, Z reset, Esc quit); "
-        "keyscript:FILE plays timed key events headless.",
+        "keyscript:FILE plays timed key events headless."
     )
-    parser.add_argument("--task", default="push", help="task name (see `vtdata tasks`)")
-    parser.add_argument("--device", default="keyboard", help=f"one of {', '.join(DEVICES)}")
-    parser.add_argument("--out", type=Path, required=True, help="dataset folder")
-    parser.add_argument("--seed", type=int, default=0, help="base seed of the scenes")
-    parser.add_argument("--max-seconds", type=float, default=600.0, help="longest session [simulated s]")
-    parser.add_argument("--codec", default="h264", help="video codec: h264 (default) or libsvtav1")
+    add_fields(parser, TeleopConfig, required=("out",))
     add_exist_options(parser)
     parser.set_defaults(run=run)
 
 
-def make_device(spec: str, ctrl_dt: float):
+def make_device(spec: str, ctrl_dt: float) -> Any:
     """The device named by ``spec`` (see DEVICES)."""
     from teleop.devices import KeyboardDevice, KeyScript, KeyScriptDevice
     from teleop.devices.base import DeviceError, TwistConfig
@@ -52,28 +46,25 @@ def make_device(spec: str, ctrl_dt: float):
 
 def run(args: argparse.Namespace) -> int:
     from teleop.env import SimEnv
-    from teleop.errors import InvalidName
-    from teleop.tasks import names as task_names
-    from vtdata.collect import make_recorder
-    from vtdata.recorder import check_output
-    from vtdata.teleop_session import run_session
+    from vtdata.collect.record import recording_spec
+    from vtdata.collect.session import run_session
+    from vtdata.dataset.recorder import Recorder, check_output
 
-    if args.task not in task_names():
-        raise InvalidName("task", args.task, task_names())
+    config = from_args(TeleopConfig, args)
     exist = exist_mode(args)
-    check_output(args.out, exist)
-    env = SimEnv(args.task)
-    device = make_device(args.device, env.config.ctrl_dt)
-    recorder = make_recorder(env, args.out, exist, args.codec)
+    check_output(config.out, exist)
+    env = SimEnv(config.task)
+    device = make_device(config.device, env.config.ctrl_dt)
+    recorder = Recorder(config.out, recording_spec(env, config.codec), exist=exist)
     try:
-        if args.device == "keyboard":
-            from vtdata.teleop_viewer import run_with_viewer
+        if config.device == "keyboard":
+            from vtdata.collect.viewer import run_with_viewer
 
-            saved = run_with_viewer(env, device, recorder, args.seed, args.max_seconds)
+            saved = run_with_viewer(env, device, recorder, config.seed, config.max_seconds)
         else:
-            saved = run_session(env, device, recorder, args.seed, args.max_seconds, realtime=False)
+            saved = run_session(env, device, recorder, config.seed, config.max_seconds, realtime=False)
     finally:
         device.close()
         env.close()
-    print(f"Saved {len(saved)} episode(s) into {args.out}")
+    print(f"Saved {len(saved)} episode(s) into {config.out}")
     return 0

@@ -6,12 +6,10 @@ import argparse
 from pathlib import Path
 
 
-def add_parser(sub: argparse._SubParsersAction, name: str) -> None:
-    parser = sub.add_parser(
-        name,
-        help="show episodes in Rerun",
-        description="Show dataset episodes in Rerun: spawns the viewer by default, writes .rrd with --save, "
-        "serves the web viewer with --web, or streams to a running viewer with --connect.",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Show dataset episodes in Rerun: spawns the viewer by default, writes .rrd with --save, "
+        "serves the web viewer with --web, or streams to a running viewer with --connect."
     )
     parser.add_argument("dataset", type=Path, help="dataset folder, or one raw log FILE.mcap")
     parser.add_argument("--episode", type=int, action="append", help="episode index (repeatable; default 0)")

@@ -10,37 +10,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from teleop.env import EnvConfig, Frame
-from teleop.tactile import TactileConfig
+from teleop.env import Frame
+from teleop.env_config import EnvConfig
+from vtdata.dataset.reader import VtDataset, dataset_for_task, is_dataset
 from vtdata.errors import VtdataError
-from vtdata.latents import (
-    PAIR_GAP,
-    _fingers,
-    _scene_encoder,
-    cache_specs,
-    dataset_for_task,
-    find_cache,
-    tactile_encoders,
-)
-from vtdata.recorder import RECORDING_FILE
+from vtdata.learning.cache import cache_info
+from vtdata.learning.encoders import PAIR_GAP, scene_encoder, tactile_encoders
+from vtwm.encoders.base import FrameEncoder
 
 
 def dataset_env_config(root: Path, render_tactile: bool = True) -> EnvConfig:
-    """The recording's camera and tactile settings (the rest default), so live frames match the data."""
-    path = Path(root) / RECORDING_FILE
-    if not path.is_file():
-        raise VtdataError(f"{root} has no {RECORDING_FILE}; it was not recorded by `vtdata record`")
-    cfg = json.loads(path.read_text()).get("env_config", {})
-    tactile = cfg.get("tactile", {})
-    return EnvConfig(
-        camera_height=int(cfg.get("camera_height", 192)),
-        camera_width=int(cfg.get("camera_width", 320)),
-        camera_pos=tuple(cfg.get("camera_pos", EnvConfig.camera_pos)),
-        camera_target=tuple(cfg.get("camera_target", EnvConfig.camera_target)),
-        tactile_rate=float(cfg.get("tactile_rate", 30.0)),
-        tactile=TactileConfig(height=int(tactile.get("height", 120)), width=int(tactile.get("width", 160))),
-        render_tactile=render_tactile,
-    )
+    """The recording's simulation settings, so live frames match the data."""
+    return VtDataset(root).env_config(render_tactile=render_tactile)
 
 
 def checkpoint_datasets(path: Path, checkpoint: dict, dataset: Path | list[Path] | None = None) -> list[Path]:
@@ -49,9 +30,8 @@ def checkpoint_datasets(path: Path, checkpoint: dict, dataset: Path | list[Path]
     if dataset:
         roots = [Path(d) for d in (dataset if isinstance(dataset, list) else [dataset])]
     else:
-        meta = checkpoint.get("meta", {})
-        roots = [Path(d) for d in meta.get("datasets") or ([meta["dataset"]] if meta.get("dataset") else [])]
-    missing = [str(r) for r in roots if not (r / "meta" / "info.json").is_file()]
+        roots = [Path(d) for d in checkpoint.get("meta", {}).get("datasets", [])]
+    missing = [str(r) for r in roots if not is_dataset(r)]
     if not roots or missing:
         raise VtdataError(
             f"can't find the dataset(s) {path} was trained on ({', '.join(missing) or 'none recorded'}); "
@@ -74,27 +54,27 @@ class LiveEncoder:
 
     Args:
         root: The dataset the checkpoint was trained on (its encoders and latent cache).
-        checkpoint: The loaded checkpoint (see :func:`vtwm.train.load_model`); its tuned tactile
+        checkpoint: The loaded checkpoint (see :func:`vtwm.checkpoint.load_model`); its tuned tactile
             encoder, if any, replaces the dataset's.
     """
 
     def __init__(self, root: Path, checkpoint: dict) -> None:
-        cache = find_cache(root)
-        info = json.loads((cache / "cache.json").read_text())
+        info = cache_info(root)
         identity = json.dumps(info["identities"], sort_keys=True)
         if checkpoint["encoder_identity"] != identity:
             raise VtdataError(
                 f"the checkpoint was trained on latents of {checkpoint['encoder_identity']}, but {root}'s current "
                 f"cache is {identity}; evaluate with the dataset it was trained on (or re-encode it as then)"
             )
-        specs = cache_specs(root)
-        self.scene = _scene_encoder(root, specs["vision"])
+        dataset = VtDataset(root)
+        specs = info["specs"]
+        self.scene = scene_encoder(dataset, specs["vision"])
         self.use_tactile = bool(checkpoint["model_config"]["use_tactile"])
-        self.fingers = _fingers(root)  # the order of the cache's tactile tokens
-        self.tactile: list[object] = []
+        self.fingers = dataset.fingers  # the order of the cache's tactile tokens
+        self.tactile: list[FrameEncoder] = []
         self.pairs = False
         if self.use_tactile:
-            self.tactile, self.pairs = tactile_encoders(root, specs["tactile"])
+            self.tactile, self.pairs = tactile_encoders(dataset, specs["tactile"])
             if checkpoint.get("tactile_encoder") is not None:  # fine-tuned with the predictor
                 from vtwm.encoders.finetune import trainable_module
 
@@ -122,10 +102,10 @@ class LiveEncoder:
         for finger, enc in zip(self.fingers, self.tactile, strict=True):
             now = frame.tactile[finger]
             x = np.stack([earlier[finger], now])[None] if self.pairs else now[None]
-            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())  # type: ignore[attr-defined]
+            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
         return vision, torch.cat(tokens, dim=0)
 
     def encode_scene(self, image: np.ndarray) -> torch.Tensor:
         """Vision latents ``(Sv, Dv)`` of one RGB image ``(H, W, 3)`` (a goal image)."""
         with torch.no_grad():
-            return self.scene.encode(torch.from_numpy(np.ascontiguousarray(image)[None]))[0].cpu()  # type: ignore[attr-defined]
+            return self.scene.encode(torch.from_numpy(np.ascontiguousarray(image)[None]))[0].cpu()

@@ -10,7 +10,6 @@ MPC mode, runs one step and replans); a failed attempt is retried with a fresh c
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import time
 from dataclasses import dataclass, field
@@ -24,10 +23,10 @@ from teleop import demos
 from teleop.env import Frame, SimEnv
 from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
-from vtdata import schema
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
-from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets, dataset_env_config
-from vtdata.latents import dataset_task
+from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
 from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost
 from vtwm.model import WorldModel
 
@@ -46,9 +45,9 @@ class PlanEvalConfig:
         attempts: Plans per trial, each from a fresh context, until the task succeeds.
         mpc: Replan after every executed 6 Hz step (receding horizon) instead of open loop.
         seed: First trial seed (keep it apart from the training episodes' seeds).
-        goal: ``demo`` (the demonstrator's last frame from the same initial state) or ``dataset``
-            (the last frames of successful episodes of ``goal_dataset``).
-        goal_dataset: Recorded episodes for ``goal="dataset"`` (held out from training).
+        goal: Goal images: demo (the demonstrator's last frame from the same initial state) or dataset
+            (the last frames of successful episodes of goal_dataset).
+        goal_dataset: Recorded episodes for goal dataset (held out from training).
         max_demo_seconds: Longest demonstration run for a goal image [s].
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
@@ -60,7 +59,7 @@ class PlanEvalConfig:
     attempts: int = 3
     mpc: bool = False
     seed: int = 10_000
-    goal: str = "demo"
+    goal: str = field(default="demo", metadata={"choices": GOALS})
     goal_dataset: Path | None = None
     max_demo_seconds: float = 12.0
     exact_rollout: bool = False
@@ -71,6 +70,8 @@ class PlanEvalConfig:
             raise InvalidName("task", self.task, task_names())
         if self.trials < 1 or self.attempts < 1:
             raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
+        if self.seed < 0 or not self.max_demo_seconds > 0:
+            raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         if self.goal not in GOALS:
             raise VtdataError(f"Unknown goal source {self.goal!r}. Available: {', '.join(GOALS)}")
         if self.goal == "dataset" and self.goal_dataset is None:
@@ -136,7 +137,8 @@ class _Context:
 
     def tensors(self) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
         vision = torch.stack(self.vision)
-        tactile = torch.stack(self.tactile) if self.tactile[0] is not None else None  # type: ignore[arg-type]
+        present = [t for t in self.tactile if t is not None]
+        tactile = torch.stack(present) if len(present) == len(self.tactile) else None
         past = torch.stack(self.chunks) if self.chunks else torch.zeros(0, self.chunk_len, 8)
         return vision, tactile, past
 
@@ -145,7 +147,7 @@ def goal_image(env: SimEnv, cfg: PlanEvalConfig, seed: int, trial: int, goals: l
     """The goal scene image of one trial."""
     if cfg.goal == "dataset":
         return goals[trial % len(goals)]
-    from vtdata.collect import run_episode
+    from vtdata.collect.record import run_episode
 
     demo = demos.load(cfg.task, "success", env.config.ctrl_dt, seed=seed)
     last = run_episode(env, demo, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt), None)
@@ -157,17 +159,14 @@ def goal_image(env: SimEnv, cfg: PlanEvalConfig, seed: int, trial: int, goals: l
 
 def dataset_goals(root: Path, task: str) -> list[np.ndarray]:
     """Last scene frames of the successful ``task`` episodes in a dataset."""
-    from vtdata.view import load_episode
-
-    recorded = dataset_task(root)
-    if recorded != task:
-        raise VtdataError(f"goal dataset {root} was recorded for task {recorded!r}, not {task!r}")
-    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    ds = VtDataset(root)
+    if ds.task != task:
+        raise VtdataError(f"goal dataset {root} was recorded for task {ds.task!r}, not {task!r}")
     goals = []
-    for e in range(int(info["total_episodes"])):
-        _, table, videos = load_episode(root, e)
-        if bool(np.asarray(table[schema.SUCCESS_KEY][-1]).reshape(-1)[0]):
-            goals.append(videos[schema.SCENE_KEY][len(table["frame_index"]) - 1])
+    for e in range(ds.total_episodes):
+        episode = ds.episode(e, [schema.SCENE_KEY])
+        if bool(np.asarray(episode.columns[schema.SUCCESS_KEY][-1]).reshape(-1)[0]):
+            goals.append(episode.videos[schema.SCENE_KEY][-1])
     if not goals:
         raise VtdataError(f"{root} has no successful episode to take a goal image from")
     return goals
@@ -235,20 +234,21 @@ def evaluate_plans(
 ) -> dict:
     """Run ``cfg.trials`` trials with one checkpoint; the per-model part of a report (and, into
     ``trace``, each trial's first plan imagined and as executed, in vision latents)."""
-    from vtdata.latents import load_caches
-    from vtwm.train import load_model
+    from vtdata.learning.cache import load_caches
+    from vtwm.checkpoint import load_model
 
     model, ckpt = load_model(checkpoint)
     roots = checkpoint_datasets(checkpoint, ckpt, dataset)
     root = checkpoint_dataset(checkpoint, ckpt, dataset, cfg.task)
-    if dataset_task(root) != cfg.task:
+    trained_on_task = VtDataset(root).task == cfg.task
+    if not trained_on_task:
         logger.info("%s was not trained on %s: observing it through %s's encoders", checkpoint, cfg.task, root)
     encoder = LiveEncoder(root, ckpt)
     chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8): all the training data
     scale = ActionScale.from_chunks(chunks)
     planner = Planner(model, scale, cfg.cem, cached=not cfg.exact_rollout)
-    env = SimEnv(cfg.task, dataset_env_config(root, render_tactile=encoder.use_tactile))
-    goals = dataset_goals(cfg.goal_dataset, cfg.task) if cfg.goal == "dataset" else []  # type: ignore[arg-type]
+    env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
+    goals = dataset_goals(cfg.goal_dataset, cfg.task) if cfg.goal_dataset is not None else []
     rows = []
     try:
         for k in tqdm(range(cfg.trials), desc=f"eval-plan {cfg.task}", disable=not progress):
@@ -268,5 +268,5 @@ def evaluate_plans(
         "per_trial": rows,
         "action_scale": scale.to_dict(),
         "dataset": str(root),
-        "trained_on_task": dataset_task(root) == cfg.task,
+        "trained_on_task": trained_on_task,
     }

@@ -13,7 +13,6 @@ normalized by the real trajectory's length (at least ``floor_px``).
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,13 +23,15 @@ import torch
 
 from teleop.camera import project
 from teleop.scene import SCENE_FOVY
-from vtdata import schema
+from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
-from vtdata.eval.observe import checkpoint_datasets, dataset_env_config
-from vtdata.latents import dataset_task
-from vtdata.recorder import RECORDING_FILE
+from vtdata.eval.observe import checkpoint_datasets
+from vtdata.learning.cache import cache_rows
 from vtwm.data import LatentEpisodes
+from vtwm.encoders.base import FrameDecoder
 from vtwm.metrics import LinearProbe, normalized_frechet, paired_t_test
+from vtwm.model import WorldModel
+from vtwm.tracking import CoTracker
 
 logger = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ class RolloutEvalConfig:
         still_m: An object moved less than this is "still" (no force acts on it) [m].
         floor_px: Smallest normalizer of the Fréchet distance [px].
         probe_alpha: Ridge penalty of the position probe.
-        tracker: ``probe`` (the linear probe reads positions off latents) or ``cotracker:SOURCE``
+        tracker: probe (a linear probe reads positions off latents) or cotracker:FOLDER_OR_HUB_ID
             (CoTracker follows the objects' start positions through the decoded real and imagined
             frames, as the paper does; needs a vision decoder and CoTracker weights).
     """
@@ -73,16 +74,13 @@ class RolloutEvalConfig:
 def object_pixels(root: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Per cache row: objects' world positions ``(N, O, 3)`` [m] and image positions ``(N, O, 2)`` [px],
     and the object names."""
-    import pyarrow.parquet as pq
-
-    recording = json.loads((Path(root) / RECORDING_FILE).read_text())
-    objects = list(recording.get("objects", []))
-    table = pq.read_table(Path(root) / "data", columns=["episode_index", "frame_index", schema.ENV_KEY]).to_pydict()
-    order = np.lexsort((np.asarray(table["frame_index"]), np.asarray(table["episode_index"])))
-    env = np.asarray(table[schema.ENV_KEY], dtype=np.float64)[order]
+    rows = cache_rows(root)
+    objects, env = rows.objects, rows.env_state
     pos = env.reshape(len(env), len(objects), 7)[..., :3] if objects else np.zeros((len(env), 0, 3))
-    cfg = dataset_env_config(root)
-    px = project(pos, cfg.camera_pos, cfg.camera_target, SCENE_FOVY, cfg.camera_height, cfg.camera_width)
+    cfg = VtDataset(root).env_config()
+    px = project(
+        pos, np.asarray(cfg.camera_pos), np.asarray(cfg.camera_target), SCENE_FOVY, cfg.camera_height, cfg.camera_width
+    )
     return pos, px, objects
 
 
@@ -115,7 +113,7 @@ def segments(data: LatentEpisodes, entries: list[int], cfg: RolloutEvalConfig) -
 
 
 @torch.no_grad()
-def imagine(model: torch.nn.Module, data: LatentEpisodes, entry: int, start: int, cfg: RolloutEvalConfig) -> np.ndarray:
+def imagine(model: WorldModel, data: LatentEpisodes, entry: int, start: int, cfg: RolloutEvalConfig) -> np.ndarray:
     """Imagined vision latents ``(horizon, Sv, Dv)`` of one segment under its recorded actions."""
     c, h = cfg.context, cfg.horizon
     vision = torch.from_numpy(data.vision[entry][start : start + c])
@@ -139,25 +137,25 @@ def probe_trajectories(probe: LinearProbe) -> Trajectories:
     return read
 
 
-def cotracker_trajectories(tracker: object, decoder: object, camera_hw: tuple[int, int]) -> Trajectories:
+def cotracker_trajectories(tracker: CoTracker, decoder: FrameDecoder, camera_hw: tuple[int, int]) -> Trajectories:
     """Both trajectories tracked by CoTracker through decoded frames, from the objects' start pixels
     (given in camera pixels, rescaled to the decoder's frames and back)."""
 
     def read(real: np.ndarray, imagined: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         with torch.no_grad():
-            frames_r = decoder.decode(torch.from_numpy(real)).numpy()  # type: ignore[attr-defined]
-            frames_i = decoder.decode(torch.from_numpy(imagined)).numpy()  # type: ignore[attr-defined]
+            frames_r = decoder.decode(torch.from_numpy(real)).numpy()
+            frames_i = decoder.decode(torch.from_numpy(imagined)).numpy()
         scale = np.array([frames_r.shape[2] / camera_hw[1], frames_r.shape[1] / camera_hw[0]])
         points = start * scale
-        r = tracker.track(frames_r, points) / scale  # type: ignore[attr-defined]
-        i = tracker.track(np.concatenate([frames_r[:1], frames_i]), points) / scale  # type: ignore[attr-defined]
+        r = tracker.track(frames_r, points) / scale
+        i = tracker.track(np.concatenate([frames_r[:1], frames_i]), points) / scale
         return r, i
 
     return read
 
 
 def score_model(
-    model: torch.nn.Module,
+    model: WorldModel,
     data: LatentEpisodes,
     segs: list[tuple[int, int]],
     trajectories: Trajectories,
@@ -198,8 +196,8 @@ def evaluate_rollouts(
     A multi-task checkpoint (several datasets) is scored per task: each dataset's held-out episodes,
     with its own probe (its objects); the report then has ``per_task`` and, per metric, task -> model.
     """
-    from vtdata.latents import load_caches
-    from vtwm.train import load_model
+    from vtdata.learning.cache import load_caches
+    from vtwm.checkpoint import load_model
 
     loaded = [load_model(c) for c in checkpoints]
     roots = checkpoint_datasets(checkpoints[0], loaded[0][1], dataset)
@@ -213,7 +211,7 @@ def evaluate_rollouts(
     train, held_out = data.split(train_cfg["val_fraction"], train_cfg["seed"])
     reports: dict[str, dict] = {}
     for i, root in enumerate(roots):
-        task = dataset_task(root) or root.name
+        task = VtDataset(root).task
         key = task if task not in reports else f"{task}#{i}"
         reports[key] = _dataset_report(
             root, data, data.of_source(train, i), data.of_source(held_out, i), loaded, names, checkpoints, cfg
@@ -234,7 +232,7 @@ def _dataset_report(
     data: LatentEpisodes,
     train: list[int],
     held_out: list[int],
-    loaded: list[tuple[torch.nn.Module, dict]],
+    loaded: list[tuple[WorldModel, dict]],
     names: list[str],
     checkpoints: list[Path],
     cfg: RolloutEvalConfig,
@@ -260,11 +258,11 @@ def _dataset_report(
     if cfg.tracker == "probe":
         trajectories = probe_trajectories(probe)
     else:
-        from vtdata.latents import scene_decoder
-        from vtwm.tracking import CoTracker
+        from vtdata.learning.cache import cache_specs
+        from vtdata.learning.encoders import scene_decoder
 
-        decoder = scene_decoder(root, "CoTracker")
-        env_cfg = dataset_env_config(root)
+        decoder = scene_decoder(VtDataset(root), cache_specs(root)["vision"], "CoTracker")
+        env_cfg = VtDataset(root).env_config()
         tracker = CoTracker(cfg.tracker.removeprefix("cotracker:"))
         trajectories = cotracker_trajectories(tracker, decoder, (env_cfg.camera_height, env_cfg.camera_width))
     per_model = {
@@ -272,7 +270,7 @@ def _dataset_report(
     }
     report: dict = {
         "dataset": str(root),
-        "task": dataset_task(root),
+        "task": VtDataset(root).task,
         "episodes": sorted({data.groups[e] for e in phase0}),
         "segments": len(segs),
         "objects": objects,

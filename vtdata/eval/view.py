@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vtdata.dataset.reader import VtDataset
 from vtdata.eval.report import by_task
 from vtdata.eval.rollouts import RolloutEvalConfig, first_phases, imagine, segments
-from vtdata.latents import load_caches, scene_decoder
+from vtdata.learning.cache import cache_specs, load_caches
+from vtdata.learning.encoders import scene_decoder
 
 
 def view_rollouts(
@@ -19,10 +21,12 @@ def view_rollouts(
     from viz.blueprint import rollouts_blueprint
     from viz.rollout import log_rollout
     from viz.sinks import open_recording
-    from vtwm.train import load_model
+    from vtwm.checkpoint import load_model
 
     roots = [Path(d) for d in report.get("datasets", [report.get("dataset")])]
-    decoder = scene_decoder(roots[0], "showing imagined frames")  # the datasets share their encoders
+    decoder = scene_decoder(
+        VtDataset(roots[0]), cache_specs(roots[0])["vision"], "showing imagined frames"
+    )  # the datasets share their encoders
     models = [load_model(c)[0] for c in checkpoints]
     data = load_caches(roots, use_tactile=any(m.config.use_tactile for m in models))
     episodes = {g for one in by_task(report).values() for g in one["episodes"]}
@@ -33,9 +37,9 @@ def view_rollouts(
     with torch.no_grad():
         for entry, start in segs[:limit]:
             c, h = cfg.context, cfg.horizon
-            real = decoder.decode(torch.from_numpy(data.vision[entry][start + c : start + c + h]))  # type: ignore[attr-defined]
+            real = decoder.decode(torch.from_numpy(data.vision[entry][start + c : start + c + h]))
             for name, model in zip(names, models, strict=True):
-                pred = decoder.decode(torch.from_numpy(imagine(model, data, entry, start, cfg)))  # type: ignore[attr-defined]
+                pred = decoder.decode(torch.from_numpy(imagine(model, data, entry, start, cfg)))
                 log_rollout(np.asarray(pred), np.asarray(real), 6.0, offset, f"rollout/{name}", recording=rec)
             offset += h
     rec.flush()
@@ -48,7 +52,7 @@ def view_plans(traces: dict[str, list[dict]], dataset: Path, save: Path | None) 
     from viz.rollout import log_rollout
     from viz.sinks import open_recording
 
-    decoder = scene_decoder(dataset, "showing imagined frames")
+    decoder = scene_decoder(VtDataset(dataset), cache_specs(dataset)["vision"], "showing imagined frames")
     rec, _ = open_recording("eval-plan", "eval-plan", rollouts_blueprint(list(traces)), save=save)
     with torch.no_grad():
         for name, trials in traces.items():
@@ -57,8 +61,8 @@ def view_plans(traces: dict[str, list[dict]], dataset: Path, save: Path | None) 
                 n = len(trial["real"])
                 if not n:
                     continue
-                pred = decoder.decode(trial["imagined"][:n])  # type: ignore[attr-defined]
-                real = decoder.decode(torch.stack(trial["real"]))  # type: ignore[attr-defined]
+                pred = decoder.decode(trial["imagined"][:n])
+                real = decoder.decode(torch.stack(trial["real"]))
                 log_rollout(np.asarray(pred), np.asarray(real), 6.0, offset, f"rollout/{name}", recording=rec)
                 offset += n
     rec.flush()

@@ -15,7 +15,10 @@ class FrameEncoder(Protocol):
     the same identity must give the same latents.
     """
 
-    identity: str
+    @property
+    def identity(self) -> str:
+        """Names the encoder and its weights."""
+        ...
 
     def encode(self, frames: torch.Tensor) -> torch.Tensor:
         """``(B, H, W, 3)`` uint8 frames -> ``(B, S, D)`` float32 tokens."""

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from vtwm.encoders.base import FrameEncoder
 from vtwm.errors import VtwmError
 
 
@@ -37,7 +38,7 @@ class TactileFinetuner(nn.Module):
         pairs: The encoder takes frame pairs ``(2, H, W, 3)`` (Sparsh) instead of single frames.
     """
 
-    def __init__(self, encoders: Sequence[object], momentum: float = 0.99, pairs: bool = False) -> None:
+    def __init__(self, encoders: Sequence[FrameEncoder], momentum: float = 0.99, pairs: bool = False) -> None:
         super().__init__()
         if not encoders:
             raise VtwmError("TactileFinetuner needs one encoder per tactile sensor, got none")
@@ -54,14 +55,14 @@ class TactileFinetuner(nn.Module):
         for p in self.target.parameters():
             p.requires_grad_(False)
 
-    def _encode(self, encoders: list[object], frames: torch.Tensor) -> torch.Tensor:
+    def _encode(self, encoders: list[FrameEncoder], frames: torch.Tensor) -> torch.Tensor:
         b, t, f = frames.shape[:3]
         if f != len(encoders):
             raise VtwmError(f"frames have {f} sensors, the finetuner has {len(encoders)} encoders")
         per_sensor = []
         for i, enc in enumerate(encoders):
             x = frames[:, :, i].flatten(0, 1)  # (B*T, [2,] H, W, 3)
-            tokens = enc.encode(x)  # type: ignore[attr-defined]  # (B*T, S, D)
+            tokens = enc.encode(x)  # (B*T, S, D)
             per_sensor.append(tokens.view(b, t, *tokens.shape[1:]))
         return torch.cat(per_sensor, dim=2)  # (B, T, F*S, D)
 

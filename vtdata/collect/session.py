@@ -10,16 +10,59 @@ saves an episode in progress and ends the session.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from teleop.devices.base import TwistDevice
 from teleop.env import Frame, SimEnv
-from vtdata.collect import episode_seed, frame_record
-from vtdata.recorder import EpisodeInfo, Recorder
+from vtdata.collect.record import episode_seed, frame_record
+from vtdata.dataset.codecs import VIDEO_CODECS
+from vtdata.dataset.reader import EpisodeRecord
+from vtdata.dataset.recorder import Recorder
+from vtdata.errors import VtdataError
 
 logger = logging.getLogger(__name__)
+
+
+DEVICES = ("keyboard", "spacemouse", "gamepad", "keyscript:FILE")
+
+
+@dataclass
+class TeleopConfig:
+    """What ``vtdata teleop`` does.
+
+    Attributes:
+        task: Task registry name (see `vtdata tasks`).
+        device: keyboard, spacemouse, gamepad or keyscript:FILE.
+        out: Dataset folder.
+        seed: Base seed (>= 0) of the scenes; a reset takes the next one.
+        max_seconds: Longest session [simulated s].
+        codec: Video codec: h264 (fast) or libsvtav1 (LeRobot's default).
+    """
+
+    task: str = "push"
+    device: str = "keyboard"
+    out: Path = Path("data/teleop")
+    seed: int = 0
+    max_seconds: float = 600.0
+    codec: str = field(default="h264", metadata={"choices": VIDEO_CODECS})
+
+    def __post_init__(self) -> None:
+        from teleop.errors import InvalidName
+        from teleop.tasks import names as task_names
+
+        if self.task not in task_names():
+            raise InvalidName("task", self.task, task_names())
+        if self.device not in DEVICES[:-1] and not self.device.startswith("keyscript:"):
+            raise VtdataError(f"Unknown device {self.device!r}. Available devices: {', '.join(DEVICES)}")
+        if not (math.isfinite(self.max_seconds) and self.max_seconds > 0):
+            raise VtdataError(f"--max-seconds must be a finite number > 0, got {self.max_seconds}")
+        if self.seed < 0:
+            raise VtdataError(f"--seed must be >= 0, got {self.seed}")
+        self.out = Path(self.out)
 
 
 @dataclass
@@ -31,7 +74,7 @@ class SessionState:
     mark: bool | None = None
     seed: int = 0
     frames: int = 0
-    saved: list[EpisodeInfo] = field(default_factory=list)
+    saved: list[EpisodeRecord] = field(default_factory=list)
 
 
 def run_session(
@@ -42,7 +85,7 @@ def run_session(
     max_seconds: float = 600.0,
     realtime: bool = False,
     on_step: Callable[[Frame, SessionState], bool] | None = None,
-) -> list[EpisodeInfo]:
+) -> list[EpisodeRecord]:
     """Drive ``env`` from ``device`` until it quits (or ``max_seconds`` of simulated time).
 
     Args:
@@ -109,7 +152,7 @@ def _save(recorder: Recorder, env: SimEnv, state: SessionState, frame: Frame) ->
         return
     success = frame.success if state.mark is None else state.mark
     mode = "teleop" if state.mark is None else ("teleop_success" if state.mark else "teleop_failure")
-    info = recorder.save_episode(seed=state.seed, task=env.task.name, mode=mode, success=bool(success))
+    info = recorder.save_episode(seed=state.seed, mode=mode, success=bool(success))
     state.saved.append(info)
     state.episodes += 1
-    logger.info("saved episode %d (%s, success=%s)", info.episode_index, mode, success)
+    logger.info("saved episode %d (%s, success=%s)", info.index, mode, success)

@@ -1,4 +1,4 @@
-"""A bench rig: one tactile fingertip and an indenter pressed into its pad with a set force.
+"""An indenter bench: one tactile fingertip and an indenter pressed into its pad with a set force.
 
 Used by the property tests, ``vtdata tactile-sheet`` and ``bench/tactile.py``. The pad faces world +z; the
 indenter (a sphere, an edge, a corner or a flat face) slides along x/y (stiff position servos) and z (a
@@ -51,7 +51,7 @@ class PressResult:
     indentation: np.ndarray
 
 
-class TactileRig:
+class IndenterBench:
     """One pad and one indenter.
 
     Args:

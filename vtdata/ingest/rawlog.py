@@ -12,12 +12,13 @@ from __future__ import annotations
 import base64
 import json
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vtdata.dataset.spec import encode_png
 from vtdata.errors import VtdataError
 
 logger = logging.getLogger(__name__)
@@ -72,6 +73,21 @@ SCHEMAS: dict[str, dict] = {
     },
 }
 LOG_INFO = 2  # foxglove.Log levels: 1 debug, 2 info, 3 warning, 4 error
+TOPICS = {
+    "scene": "/scene/image",
+    "wrist": "/robot/wrist_pose",
+    "joints": "/robot/joint_state",
+    "hand": "/robot/hand_state",
+    "action": "/action",
+    "objects": "/world/objects",
+    "success": "/task/success",
+    "events": "/events",
+}
+
+
+def tactile_topic(finger: str, kind: str) -> str:
+    """``/tactile/<finger>/image`` or ``/tactile/<finger>/wrench``."""
+    return f"/tactile/{finger}/{kind}"
 
 
 class RawLogError(VtdataError):
@@ -85,15 +101,6 @@ def _stamp(t: float) -> dict[str, int]:
 
 def stamp_seconds(stamp: dict[str, int]) -> float:
     return stamp["sec"] + stamp["nsec"] * 1e-9
-
-
-def encode_png(image: np.ndarray) -> str:
-    import cv2
-
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]))
-    if not ok:
-        raise RawLogError(f"could not PNG-encode an image of shape {image.shape}")
-    return base64.b64encode(buf.tobytes()).decode("ascii")
 
 
 def decode_image(message: dict) -> np.ndarray:
@@ -143,7 +150,7 @@ class RawLogWriter:
             topic,
             "foxglove.CompressedImage",
             t,
-            {"timestamp": _stamp(t), "frame_id": frame_id, "data": encode_png(image), "format": "png"},
+            {"timestamp": _stamp(t), "frame_id": frame_id, "data": encode_png(image, level=1), "format": "png"},
         )
 
     def pose(self, topic: str, t: float, pos: np.ndarray, quat_wxyz: np.ndarray, frame_id: str = "world") -> None:
@@ -155,7 +162,12 @@ class RawLogWriter:
         self.write(topic, "foxglove.PoseInFrame", t, {"timestamp": _stamp(t), "frame_id": frame_id, "pose": pose})
 
     def vector(
-        self, topic: str, t: float, names: Sequence[str], values: np.ndarray, schema: str = "vtdata.Vector"
+        self,
+        topic: str,
+        t: float,
+        names: Sequence[str],
+        values: Sequence[float] | np.ndarray,
+        schema: str = "vtdata.Vector",
     ) -> None:
         key = "position" if schema == "vtdata.JointState" else "value"
         self.write(topic, schema, t, {"timestamp": _stamp(t), "name": list(names), key: [float(v) for v in values]})
@@ -166,7 +178,7 @@ class RawLogWriter:
 
     def event(self, t: float, message: str, level: int = LOG_INFO) -> None:
         self.write(
-            "/events",
+            TOPICS["events"],
             "foxglove.Log",
             t,
             {"timestamp": _stamp(t), "level": level, "message": message, "name": "vtdata", "file": "", "line": 0},
@@ -225,7 +237,3 @@ def read_messages(path: Path, metadata: dict | None = None) -> tuple[list[Messag
     if metadata is not None:
         metadata.update(meta)
     return out, stopped
-
-
-def iter_topic(messages: list[Message], topic: str) -> Iterator[Message]:
-    return (m for m in messages if m.topic == topic)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import io
 import logging
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,12 +16,17 @@ from teleop import demos
 from teleop.env import EnvConfig, Frame, SimEnv
 from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
-from vtdata import schema
+from vtdata.collect.rawlog import EpisodeRawLog
+from vtdata.dataset import schema
+from vtdata.dataset.codecs import VIDEO_CODECS
+from vtdata.dataset.reader import EpisodeRecord, raw_log_path
+from vtdata.dataset.recorder import Recorder, check_output
+from vtdata.dataset.spec import RecordingInfo, RecordingSpec
 from vtdata.errors import VtdataError
-from vtdata.rawlog_record import EpisodeRawLog, raw_log_path
-from vtdata.recorder import VIDEO_CODECS, EpisodeInfo, Recorder, check_output, video_encoder
 
 logger = logging.getLogger(__name__)
+
+EXIST = ("error", "resume", "overwrite")
 
 
 @dataclass
@@ -29,15 +34,16 @@ class RecordConfig:
     """What ``vtdata record`` does.
 
     Attributes:
-        task: Task registry name.
+        task: Task registry name (see `vtdata tasks`).
         episodes: Number of episodes to add.
         out: Dataset folder.
-        seed: Base seed; episode ``i`` of the dataset is simulated from ``(seed, i)``.
-        failure_rate: Fraction of the episodes run in a failure mode (round(F x N) of them).
-        exist: ``error``, ``resume`` or ``overwrite`` when ``out`` is not empty.
+        seed: Base seed (>= 0); episode i of the dataset is simulated from (seed, i).
+        failure_rate: Fraction of the episodes run in one of the task's failure modes, 0..1 (round(F x N) of them).
+        exist: error, resume or overwrite when out is not empty.
         max_seconds: Longest episode [s]; a demonstrator still running then is cut.
-        codec: Video codec: ``h264`` (fast) or ``libsvtav1`` (LeRobot's default).
-        raw_log: Also write each episode's streams, at their own rates, to ``out/raw/episode_NNNNNN.mcap``.
+        codec: Video codec: h264 (fast) or libsvtav1 (LeRobot's default).
+        raw_log: Also write each episode's streams, at their own rates, to out/raw/episode_NNNNNN.mcap.
+        view: Stream the recording live to the Rerun viewer.
     """
 
     task: str = "push"
@@ -45,28 +51,47 @@ class RecordConfig:
     out: Path = Path("data/push")
     seed: int = 0
     failure_rate: float = 0.25
-    exist: str = "error"
+    exist: str = field(default="error", metadata={"choices": EXIST})
     max_seconds: float = 12.0
-    codec: str = "h264"
+    codec: str = field(default="h264", metadata={"choices": VIDEO_CODECS})
     raw_log: bool = False
+    view: bool = False
 
     def __post_init__(self) -> None:
         if self.task not in task_names():
             raise InvalidName("task", self.task, task_names())
         if self.episodes < 1:
             raise VtdataError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise VtdataError(f"--seed must be >= 0, got {self.seed}")
         if not 0.0 <= self.failure_rate <= 1.0:
             raise VtdataError(f"--failure-rate must be in [0, 1], got {self.failure_rate}")
-        if self.max_seconds <= 0:
-            raise VtdataError(f"max_seconds must be > 0, got {self.max_seconds}")
+        if not (math.isfinite(self.max_seconds) and self.max_seconds > 0):
+            raise VtdataError(f"--max-seconds must be a finite number > 0, got {self.max_seconds}")
         if self.codec not in VIDEO_CODECS:
             raise VtdataError(f"Unknown --codec {self.codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
+        if self.exist not in EXIST:
+            raise VtdataError(f"exist must be one of {', '.join(EXIST)}, got {self.exist!r}")
         self.out = Path(self.out)
 
 
 def episode_seed(base_seed: int, episode_index: int) -> int:
     """Independent, reproducible seed of one episode."""
     return int(np.random.SeedSequence([base_seed, episode_index]).generate_state(1)[0])
+
+
+def new_slots(base_seed: int, start: int, count: int, existing: Iterable[int]) -> list[int]:
+    """The next ``count`` episode slots from ``start`` whose seed ``(base_seed, slot)`` is not already
+    recorded (after a LeRobot edit deleted episodes, or a merge, slot ``i`` may be taken by a later
+    episode; it is skipped, so no episode is simulated twice)."""
+    taken = set(existing)
+    slots: list[int] = []
+    slot = start
+    while len(slots) < count:
+        if episode_seed(base_seed, slot) not in taken:
+            slots.append(slot)
+        slot += 1
+    return slots
 
 
 def assign_modes(n: int, failure_rate: float, failure_modes: tuple[str, ...], seed: int) -> list[str]:
@@ -81,64 +106,38 @@ def assign_modes(n: int, failure_rate: float, failure_modes: tuple[str, ...], se
 
 
 def frame_record(frame: Frame, action: np.ndarray, instruction: str) -> dict:
-    """One LeRobot frame dict from an observed frame and the action taken in it."""
-    record = {
-        schema.SCENE_KEY: frame.scene,
-        schema.STATE_KEY: frame.state_vector(),
-        schema.FORCE_KEY: frame.tactile_force.astype(np.float32),
-        schema.ENV_KEY: frame.env_state.astype(np.float32),
-        schema.ACTION_KEY: action.astype(np.float32),
-        schema.SUCCESS_KEY: np.array([frame.success], dtype=bool),
-        "task": instruction,
-    }
-    for finger, image in frame.tactile.items():
-        record[schema.tactile_key(finger)] = image
-    return record
+    """One LeRobot frame from an observed frame and the action taken in it."""
+    assert frame.scene is not None, "recording needs the scene camera (EnvConfig.render_camera)"
+    return schema.build_frame(
+        scene=frame.scene,
+        tactile=frame.tactile,
+        state=schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q),
+        tactile_force=frame.tactile_force,
+        env_state=frame.env_state,
+        action=action,
+        success=frame.success,
+        instruction=instruction,
+    )
 
 
-def _png(image: np.ndarray) -> bytes:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(image).save(buf, format="PNG")
-    return buf.getvalue()
-
-
-def recording_spec(env: SimEnv) -> tuple[dict, dict, dict[str, bytes]]:
-    """The dataset features, recording description and sidecar files (tactile backgrounds) of ``env``."""
+def recording_spec(env: SimEnv, codec: str = "h264") -> RecordingSpec:
+    """The dataset features, recording description and tactile backgrounds of ``env``."""
     cfg = env.config
     features = schema.build_features(
-        (cfg.camera_height, cfg.camera_width), (cfg.tactile.height, cfg.tactile.width), env.task.environment_names()
+        (cfg.camera_height, cfg.camera_width),
+        (cfg.tactile.height, cfg.tactile.width),
+        env.task.environment_names(),
+        env.fingers,
     )
-    backgrounds = {f"tactile_background_{s.tip.finger}.png": _png(s.background) for s in env.sensors}
-    info = {
-        "task": env.task.name,
-        "instruction": env.task.instruction,
-        "objects": list(env.task.object_names),
-        "fingers": env.fingers,
-        "tactile_backgrounds": {
-            s.tip.finger: f"meta/vtdata/tactile_background_{s.tip.finger}.png" for s in env.sensors
-        },
-        "env_config": {k: v for k, v in asdict(cfg).items()},
-    }
-    return features, info, backgrounds
-
-
-def make_recorder(
-    env: SimEnv | None, out: Path, exist: str, codec: str = "h264", spec: tuple[dict, dict, dict] | None = None
-) -> Recorder:
-    """A recorder for ``env``'s streams (or for a given :func:`recording_spec`)."""
-    features, info, backgrounds = spec if spec is not None else recording_spec(env)  # type: ignore[arg-type]
-    return Recorder(
-        out,
-        features,
-        schema.FPS,
-        schema.ROBOT_TYPE,
-        exist=exist,
-        recording_info=info,
-        sidecar_files=backgrounds,
-        rgb_encoder=video_encoder(codec),
+    info = RecordingInfo(
+        task=env.task.name,
+        instruction=env.task.instruction,
+        objects=tuple(env.task.object_names),
+        fingers=tuple(env.fingers),
+        env=cfg,
+        codec=codec,
     )
+    return RecordingSpec(info, features, {s.tip.finger: s.background for s in env.sensors})
 
 
 def run_episode(
@@ -184,7 +183,7 @@ def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.
             frame.time,
             frame.scene,
             frame.tactile,
-            frame.state_vector(),
+            schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q),
             frame.tactile_force,
             frame.env_state,
             action,
@@ -214,35 +213,43 @@ def record(
     config: RecordConfig,
     env_config: EnvConfig | None = None,
     progress: bool = True,
-    view: bool = False,
     view_sink: Path | None = None,
-) -> list[EpisodeInfo]:
-    """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' infos.
+) -> list[EpisodeRecord]:
+    """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' records.
 
     Args:
-        view: Stream the frames to Rerun while recording (a spawned viewer, or ``view_sink``).
-        view_sink: ``.rrd`` file for the live view instead of a viewer.
+        env_config: Simulation settings (default: :class:`~teleop.env.EnvConfig`'s).
+        view_sink: ``.rrd`` file for the live view (``config.view``) instead of a spawned viewer.
     """
+    env_config = env_config or EnvConfig()
+    if env_config.proprio_rate and not config.raw_log:
+        raise VtdataError("--proprio-rate only applies to raw logs; add --raw-log (or drop --proprio-rate)")
     check_output(config.out, config.exist)
-    env = SimEnv(config.task, env_config or EnvConfig())
-    recorder = make_recorder(env, config.out, config.exist, config.codec)
+    env = SimEnv(config.task, env_config)
+    spec = recording_spec(env, config.codec)
+    recorder = Recorder(config.out, spec, exist=config.exist)
     start = recorder.num_episodes
+    slots = new_slots(config.seed, start, config.episodes, [r.seed for r in recorder.infos])
     modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
     max_steps = round(config.max_seconds / env.config.ctrl_dt)
-    new: list[EpisodeInfo] = []
+    new: list[EpisodeRecord] = []
     bar = tqdm(total=config.episodes, desc=f"record {config.task}", unit="ep", disable=not progress)
-    viewer, on_frame = live_view(env, view_sink) if view or view_sink is not None else (None, None)
+    show = config.view or view_sink is not None
+    viewer, on_frame = live_view(env, view_sink) if show else (None, None)
+    staging = config.out.with_name(config.out.name + ".raw-staging")
+    for stale in staging.glob("*.mcap"):  # the log of an episode a crash cut short: never saved
+        logger.warning("removing %s, the raw log of an episode that was not saved", stale)
+        stale.unlink()
     try:
-        for k, mode in enumerate(modes):
-            index = start + k
-            seed = episode_seed(config.seed, index)
+        for slot, mode in zip(slots, modes, strict=True):
+            index = recorder.num_episodes
+            seed = episode_seed(config.seed, slot)
             demo = demos.load(config.task, mode, env.config.ctrl_dt, seed=seed)
             if viewer is not None:
                 viewer.start_episode(config.task, index, mode)
-            raw_path = raw_log_path(config.out, index)
-            if config.raw_log and not config.out.exists():  # LeRobot creates the folder at the first save
-                raw_path = config.out.with_name(config.out.name + ".raw-staging") / raw_path.name
-            raw = EpisodeRawLog(raw_path, env.fingers, recording_spec(env)) if config.raw_log else None
+            final = raw_log_path(config.out, index)
+            raw_path = staging / final.name  # moved into the dataset once the episode is saved
+            raw = EpisodeRawLog(raw_path, env.fingers, spec) if config.raw_log else None
             callback = _both(on_frame, raw.log if raw is not None else None)
             if raw is not None:
                 raw.start(config.task, mode, seed)
@@ -255,17 +262,18 @@ def record(
                 raise
             if raw is not None:
                 raw.end(last.time, last.success)
-            info = recorder.save_episode(seed=seed, task=config.task, mode=mode, success=last.success)
-            if raw is not None and raw_path != raw_log_path(config.out, index):
-                raw_log_path(config.out, index).parent.mkdir(exist_ok=True)
-                raw_path.replace(raw_log_path(config.out, index))
-                raw_path.parent.rmdir()
-            new.append(info)
-            bar.set_postfix(mode=mode, success=info.success)
+            record_ = recorder.save_episode(seed=seed, mode=mode, success=last.success)
+            if raw is not None:
+                final.parent.mkdir(exist_ok=True)
+                raw_path.replace(final)
+            new.append(record_)
+            bar.set_postfix(mode=mode, success=record_.success)
             bar.update(1)
     finally:
         bar.close()
         env.close()
         if viewer is not None:
             viewer.close()
+        if staging.is_dir() and not any(staging.iterdir()):
+            staging.rmdir()
     return new

@@ -2,40 +2,15 @@
 
 from __future__ import annotations
 
-import base64
-import json
 from pathlib import Path
 
 import numpy as np
 
 from teleop.action import ACTION_NAMES
 from teleop.env import Frame
-from teleop.robot import ARM_JOINTS, HAND_JOINTS
-from vtdata import schema
-from vtdata.rawlog import RawLogWriter
-
-RAW_DIR = "raw"
-TOPICS = {
-    "scene": "/scene/image",
-    "wrist": "/robot/wrist_pose",
-    "joints": "/robot/joint_state",
-    "hand": "/robot/hand_state",
-    "action": "/action",
-    "objects": "/world/objects",
-    "success": "/task/success",
-    "events": "/events",
-}
-RECORDING_META = "vtdata.recording"  # features, recording info, tactile backgrounds (base64 PNG)
-EPISODE_META = "vtdata.episode"  # task, mode, seed
-
-
-def tactile_topic(finger: str, kind: str) -> str:
-    """``/tactile/<finger>/image`` or ``/tactile/<finger>/wrench``."""
-    return f"/tactile/{finger}/{kind}"
-
-
-def raw_log_path(root: Path, episode: int) -> Path:
-    return Path(root) / RAW_DIR / f"episode_{episode:06d}.mcap"
+from vtdata.dataset import schema
+from vtdata.dataset.spec import MCAP_EPISODE, MCAP_RECORDING, RecordingSpec
+from vtdata.ingest.rawlog import TOPICS, RawLogWriter, tactile_topic
 
 
 class EpisodeRawLog:
@@ -46,28 +21,19 @@ class EpisodeRawLog:
     Args:
         path: The episode's ``.mcap``.
         fingers: Sensor names.
-        spec: The dataset's features, recording info and sidecar files (see
-            :func:`vtdata.collect.recording_spec`), kept in the file so it converts on its own.
+        spec: The recording spec, kept in the file's metadata so it converts on its own.
     """
 
-    def __init__(self, path: Path, fingers: list[str], spec: tuple[dict, dict, dict[str, bytes]]) -> None:
+    def __init__(self, path: Path, fingers: list[str], spec: RecordingSpec) -> None:
         self.writer = RawLogWriter(path)
         self.fingers = fingers
         self.spec = spec
-        self.joint_names = [*ARM_JOINTS, *(j.removeprefix("allegro/") for j in HAND_JOINTS)]
+        self.joint_names = list(schema.STATE_JOINTS)
+        self.object_names = spec.features[schema.ENV_KEY]["names"]
 
     def start(self, task: str, mode: str, seed: int) -> None:
-        features, info, sidecar = self.spec
-        side = {k: base64.b64encode(v).decode("ascii") for k, v in sidecar.items()}
-        self.writer.metadata(
-            RECORDING_META,
-            {
-                "features": json.dumps(features),
-                "info": json.dumps(info, default=str),
-                "sidecar": json.dumps(side),
-            },
-        )
-        self.writer.metadata(EPISODE_META, {"task": task, "mode": mode, "seed": str(seed)})
+        self.writer.metadata(MCAP_RECORDING, self.spec.to_mcap_metadata())
+        self.writer.metadata(MCAP_EPISODE, {"task": task, "mode": mode, "seed": str(seed)})
         self.writer.event(0.0, f"start task={task} mode={mode} seed={seed}")
 
     def log(self, frame: Frame, action: np.ndarray) -> None:
@@ -86,9 +52,9 @@ class EpisodeRawLog:
         )
         w.vector(TOPICS["hand"], t, ["hand.state"], [frame.hand_state])
         w.vector(TOPICS["action"], t, ACTION_NAMES, action)
-        w.vector(TOPICS["objects"], t, self.spec[0][schema.ENV_KEY]["names"], frame.env_state)
+        w.vector(TOPICS["objects"], t, self.object_names, frame.env_state)
         w.vector(TOPICS["success"], t, ["success"], [float(frame.success)])
-        names = ("normal", "shear_x", "shear_y")
+        names = schema.FORCE_COMPONENTS
         for sample in frame.tactile_samples:
             for k, finger in enumerate(self.fingers):
                 if finger in sample.images:

@@ -29,17 +29,20 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from teleop.robot import ARM_JOINTS, HAND_JOINTS
-from vtdata import schema
-from vtdata.rawlog import RawLogError
-from vtdata.sync import Stream, align, frame_clock
+from vtdata.dataset import schema
+from vtdata.dataset.codecs import VIDEO_CODECS
+from vtdata.dataset.reader import EpisodeRecord
+from vtdata.dataset.spec import RecordingInfo, RecordingSpec
+from vtdata.ingest.rawlog import RawLogError
+from vtdata.ingest.sync import Stream, align, frame_clock
 
 logger = logging.getLogger(__name__)
 
-JOINTS = [*ARM_JOINTS, *(j.removeprefix("allegro/") for j in HAND_JOINTS)]  # observation.state order
+JOINTS = list(schema.STATE_JOINTS)
 ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8")
 
 
@@ -65,14 +68,19 @@ class RigMapping:
         path = Path(path)
         if not path.is_file():
             raise RawLogError(f"No rig mapping at {path}")
-        values = json.loads(path.read_text())
+        try:
+            values = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise RawLogError(f"{path}: not valid JSON ({exc})") from None
+        if not isinstance(values, dict):
+            raise RawLogError(f"{path}: a rig mapping is a JSON object of topic names, got {type(values).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
         required = [
             f.name
             for f in dataclasses.fields(cls)
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        ]  # type: ignore[misc]
+        ]
         missing = [k for k in required if k not in values]
         if unknown or missing:
             raise RawLogError(
@@ -83,12 +91,12 @@ class RigMapping:
         mapping = cls(**values)
         for side in ("hand_open", "hand_closed"):
             v = getattr(mapping, side)
-            if v is not None and len(v) != len(HAND_JOINTS):
-                raise RawLogError(f"{path}: {side} needs {len(HAND_JOINTS)} values, got {len(v)}")
+            if v is not None and len(v) != len(schema.STATE_JOINTS) - 7:
+                raise RawLogError(f"{path}: {side} needs {len(schema.STATE_JOINTS) - 7} values, got {len(v)}")
         return mapping
 
 
-def ros_image(msg: object, topic: str, t: float) -> np.ndarray:
+def ros_image(msg: Any, topic: str, t: float) -> np.ndarray:
     """RGB ``uint8 (H, W, 3)`` of a sensor_msgs/Image or CompressedImage."""
     import cv2
 
@@ -102,19 +110,19 @@ def ros_image(msg: object, topic: str, t: float) -> np.ndarray:
         raise RawLogError(f"{topic} at {t:.3f} s: image encoding {msg.encoding!r}; supported: {', '.join(ENCODINGS)}")
     channels = {"mono8": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4}[enc]
     raw = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
-    img = raw.reshape(msg.height, msg.width, channels)
+    img: np.ndarray = raw.reshape(msg.height, msg.width, channels)
     if enc == "mono8":
         return np.repeat(img, 3, axis=2)
     img = img[..., :3]
     return (img[..., ::-1] if enc.startswith("bgr") else img).copy()
 
 
-def read_ros2(path: Path, topics: set[str]) -> dict[str, list[tuple[float, object]]]:
+def read_ros2(path: Path, topics: set[str]) -> dict[str, list[tuple[float, Any]]]:
     """``(header stamp [s], decoded message)`` per wanted topic of a ROS 2 MCAP file."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    out: dict[str, list[tuple[float, object]]] = {t: [] for t in topics}
+    out: dict[str, list[tuple[float, Any]]] = {t: [] for t in topics}
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -133,14 +141,26 @@ def read_ros2(path: Path, topics: set[str]) -> dict[str, list[tuple[float, objec
     return out
 
 
-def _quat_wxyz(q: object) -> np.ndarray:
-    return np.array([q.w, q.x, q.y, q.z])  # type: ignore[attr-defined]
+def _quat_wxyz(q: Any) -> np.ndarray:
+    return np.array([q.w, q.x, q.y, q.z])
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of two wxyz quaternions."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 def rig_frames(path: Path, mapping: RigMapping) -> tuple[list[dict], dict, tuple[int, int], tuple[int, int]]:
     """The dataset frames of one rig recording, the gaps, and the scene / tactile image sizes."""
-    import mujoco
-
     wanted = {mapping.scene, mapping.wrist, *mapping.tactile.values(), *mapping.joints, *mapping.objects.values()}
     if mapping.success:
         wanted.add(mapping.success)
@@ -188,30 +208,50 @@ def rig_frames(path: Path, mapping: RigMapping) -> tuple[list[dict], dict, tuple
             p = pick[topic][k].pose
             env += [p.position.x, p.position.y, p.position.z, *_quat_wxyz(p.orientation)]
         success = bool(pick[mapping.success][k].data) if mapping.success else False
-        frame = {
-            schema.SCENE_KEY: scene,
-            schema.STATE_KEY: np.concatenate([pos, quat, [hand], q]).astype(np.float32),
-            schema.FORCE_KEY: np.zeros(12, np.float32),
-            schema.ENV_KEY: np.asarray(env, np.float32),
-            schema.SUCCESS_KEY: np.array([success]),
-            "task": mapping.instruction,
-            **{schema.tactile_key(f): img for f, img in tactile.items()},
-        }
+        frame = schema.build_frame(
+            scene=scene,
+            tactile=tactile,
+            state=schema.state_vector(pos, quat, hand, q[:7], q[7:]),
+            tactile_force=np.zeros(3 * len(schema.FINGERS), np.float32),
+            env_state=np.asarray(env, np.float32),
+            action=np.zeros(8, np.float32),  # set below, from the next frame
+            success=success,
+            instruction=mapping.instruction,
+        )
         frames.append(frame)
         poses.append((pos, quat))
         hands.append(hand)
     for k in range(len(frames) - 1):  # the action of frame k: the wrist motion to frame k+1
         (p0, q0), (p1, q1) = poses[k], poses[k + 1]
-        inv, dq = np.array([q0[0], -q0[1], -q0[2], -q0[3]]), np.zeros(4)
-        mujoco.mju_mulQuat(dq, q1, inv)  # world-frame delta: q1 = dq * q0
+        dq = quat_multiply(q1, np.array([q0[0], -q0[1], -q0[2], -q0[3]]))  # world-frame delta: q1 = dq * q0
         frames[k][schema.ACTION_KEY] = np.concatenate([p1 - p0, dq, [hands[k + 1]]]).astype(np.float32)
     return frames[:-1], result.gaps(), scene_hw, tactile_hw
 
 
-def import_rig(files: list[Path], mapping: RigMapping, out: Path, exist: str = "error", codec: str = "h264") -> list:
-    """Convert rig recordings (one episode per file) into the dataset ``out``; returns the episodes' infos."""
-    from vtdata.recorder import Recorder, video_encoder
+def rig_spec(mapping: RigMapping, scene_hw: tuple[int, int], tactile_hw: tuple[int, int], codec: str) -> RecordingSpec:
+    """The recording spec of a rig import: its cameras, its sensors, its tracked objects."""
+    fingers = list(mapping.tactile)
+    features = schema.build_features(scene_hw, tactile_hw, schema.environment_names(list(mapping.objects)), fingers)
+    info = RecordingInfo(
+        task=mapping.task,
+        instruction=mapping.instruction,
+        objects=tuple(mapping.objects),
+        fingers=tuple(fingers),
+        source="rig",
+        codec=codec,
+        rig=dataclasses.asdict(mapping),
+    )
+    return RecordingSpec(info, features, fps=round(mapping.fps))
 
+
+def import_rig(
+    files: list[Path], mapping: RigMapping, out: Path, exist: str = "error", codec: str = "h264"
+) -> list[EpisodeRecord]:
+    """Convert rig recordings (one episode per file) into the dataset ``out``; returns the episodes' records."""
+    from vtdata.dataset.recorder import Recorder
+
+    if codec not in VIDEO_CODECS:
+        raise RawLogError(f"Unknown codec {codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
     recorder, infos = None, []
     for path in files:
         frames, gaps, scene_hw, tactile_hw = rig_frames(Path(path), mapping)
@@ -220,19 +260,9 @@ def import_rig(files: list[Path], mapping: RigMapping, out: Path, exist: str = "
         if not frames:
             raise RawLogError(f"{path}: no frame has every stream; nothing to import")
         if recorder is None:
-            env_names = [f"{o}.{k}" for o in mapping.objects for k in ("x", "y", "z", "qw", "qx", "qy", "qz")]
-            features = schema.build_features(scene_hw, tactile_hw, env_names)
-            fingers = list(mapping.tactile)
-            features = {
-                k: v
-                for k, v in features.items()
-                if not k.startswith("observation.images.tactile_")
-                or k.removeprefix("observation.images.tactile_") in fingers
-            }
-            info = {"task": mapping.task, "instruction": mapping.instruction, "objects": list(mapping.objects), "fingers": fingers, "source": "rig", "mapping": dataclasses.asdict(mapping)}  # fmt: skip
-            recorder = Recorder(out, features, round(mapping.fps), schema.ROBOT_TYPE, exist=exist, recording_info=info, rgb_encoder=video_encoder(codec))  # fmt: skip
+            recorder = Recorder(out, rig_spec(mapping, scene_hw, tactile_hw, codec), exist=exist)
         for frame in frames:
             recorder.add_frame(frame)
         success = bool(frames[-1][schema.SUCCESS_KEY][0])
-        infos.append(recorder.save_episode(seed=0, task=mapping.task, mode="rig", success=success))
+        infos.append(recorder.save_episode(seed=0, mode="rig", success=success))
     return infos

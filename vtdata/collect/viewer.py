@@ -17,8 +17,9 @@ import numpy as np
 from teleop.devices.base import DeviceError
 from teleop.devices.keyboard import KeyboardDevice, key_name, valid_keys
 from teleop.env import Frame, SimEnv
-from vtdata.recorder import EpisodeInfo, Recorder
-from vtdata.teleop_session import SessionState, run_session
+from vtdata.collect.session import SessionState, run_session
+from vtdata.dataset.reader import EpisodeRecord
+from vtdata.dataset.recorder import Recorder
 
 
 def viewer_shortcuts() -> tuple[dict[str, int], dict[str, int]]:
@@ -164,7 +165,7 @@ class TeleopViewer:
 
 def run_with_viewer(
     env: SimEnv, device: KeyboardDevice, recorder: Recorder, seed: int, max_seconds: float
-) -> list[EpisodeInfo]:
+) -> list[EpisodeRecord]:
     """Open the viewer (keys go to ``device``) and run the session at real time until it closes."""
     viewer = TeleopViewer(env, device)
     try:

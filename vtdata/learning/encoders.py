@@ -1,0 +1,140 @@
+"""The encoders a dataset is seen through: training the offline autoencoders on its frames, and
+building any encoder from its spec (``ae``, ``cosmos:SOURCE``, ``sparsh:SOURCE``)."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
+from vtdata.errors import VtdataError
+from vtwm.encoders.base import FrameDecoder, FrameEncoder
+
+logger = logging.getLogger(__name__)
+
+PAIR_GAP = 5  # frames between the two tactile images Sparsh reads (0.17 s at 30 Hz)
+VISION_SPECS = "ae, cosmos:FOLDER_OR_HUB_ID"
+TACTILE_SPECS = "ae, sparsh:FOLDER_OR_HUB_ID"
+
+
+@dataclass
+class EncoderTrainConfig:
+    """What ``vtdata train-encoder`` does.
+
+    Attributes:
+        datasets: Dataset folder(s); several (one per task) train one pair saved into each.
+        steps: Optimizer steps per autoencoder.
+        every: Use every N-th frame of each episode.
+        seed: Seed of the initialization and the batches.
+        scene_hw: Scene frames are resized to this (height, width) [px].
+        tactile_hw: Tactile frames are resized to this (height, width) [px].
+    """
+
+    datasets: list[Path] = field(default_factory=list)
+    steps: int = 1500
+    every: int = 3
+    seed: int = 0
+    scene_hw: tuple[int, int] = (64, 96)
+    tactile_hw: tuple[int, int] = (48, 64)
+
+    def __post_init__(self) -> None:
+        if not self.datasets:
+            raise VtdataError("train-encoder needs at least one dataset")
+        if self.steps < 1 or self.every < 1:
+            raise VtdataError(f"--steps and --every must be >= 1, got {self.steps} and {self.every}")
+        self.datasets = [Path(d) for d in self.datasets]
+
+
+def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
+    """Train a scene and a tactile autoencoder on every ``every``-th frame of the dataset(s).
+
+    With several datasets (the tasks of one multi-task model), one pair is trained on the frames of
+    all and saved into each dataset's encoders folder, so their latent caches share one identity.
+    Returns each encoder's saved files.
+    """
+    from vtwm.encoders import ConvAEConfig, ConvAutoencoder, train_autoencoder
+
+    datasets = [VtDataset(r) for r in config.datasets]
+    scene: list[np.ndarray] = []
+    tactile: list[np.ndarray] = []
+    for ds in datasets:
+        cameras = [schema.SCENE_KEY, *(schema.tactile_key(f) for f in ds.fingers)]
+        for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
+            videos = ds.episode(e, cameras).videos
+            scene += list(videos[schema.SCENE_KEY][:: config.every])
+            for key in cameras[1:]:
+                tactile += list(videos[key][:: config.every])
+    if not scene:
+        raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
+    paths: dict[str, list[Path]] = {}
+    for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
+        ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
+        history = train_autoencoder(ae, np.stack(frames), steps=config.steps, seed=config.seed)
+        logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
+        paths[name] = [ds.encoder_path(name) for ds in datasets]
+        paths[name][0].parent.mkdir(exist_ok=True)
+        ae.save(paths[name][0])
+        for path in paths[name][1:]:
+            path.parent.mkdir(exist_ok=True)
+            shutil.copyfile(paths[name][0], path)
+    return paths
+
+
+def scene_encoder(dataset: VtDataset, spec: str) -> FrameEncoder:
+    """``ae`` (the dataset's trained autoencoder) or ``cosmos:SOURCE`` (folder or hub id)."""
+    from vtwm.encoders import ConvAutoencoder
+
+    if spec == "ae":
+        return ConvAutoencoder.load(dataset.encoder_path("scene"))
+    if spec.startswith("cosmos:"):
+        from vtwm.encoders.cosmos import CosmosTokenizer
+
+        return CosmosTokenizer(spec.removeprefix("cosmos:"))
+    raise VtdataError(f"Unknown vision encoder {spec!r}. Valid: {VISION_SPECS}")
+
+
+def scene_decoder(dataset: VtDataset, spec: str, purpose: str) -> FrameDecoder:
+    """The vision encoder ``spec``, which must have a decoder (for ``purpose``)."""
+    encoder = scene_encoder(dataset, spec)
+    if not isinstance(encoder, FrameDecoder):
+        raise VtdataError(f"the vision encoder {spec} has no decoder; {purpose} needs decoded frames")
+    return encoder
+
+
+def tactile_encoder(dataset: VtDataset, spec: str, finger: str) -> tuple[FrameEncoder, bool]:
+    """(encoder, takes frame pairs): ``ae`` or ``sparsh:SOURCE`` (with the sensor's recorded background)."""
+    from vtwm.encoders import ConvAutoencoder
+
+    if spec == "ae":
+        return ConvAutoencoder.load(dataset.encoder_path("tactile")), False
+    if spec.startswith("sparsh:"):
+        from vtwm.encoders.sparsh import SparshEncoder
+
+        return SparshEncoder(spec.removeprefix("sparsh:"), dataset.background(finger)), True
+    raise VtdataError(f"Unknown tactile encoder {spec!r}. Valid: {TACTILE_SPECS}")
+
+
+def tactile_encoders(
+    dataset: VtDataset, spec: str, fingers: Sequence[str] | None = None
+) -> tuple[list[FrameEncoder], bool]:
+    """One tactile encoder per sensor (in the dataset's sensor order) sharing one module, and whether
+    it reads frame pairs: what :class:`vtwm.encoders.finetune.TactileFinetuner` fine-tunes."""
+    fingers = list(fingers if fingers is not None else dataset.fingers)
+    if spec == "ae":
+        encoder, pairs = tactile_encoder(dataset, spec, fingers[0])
+        return [encoder] * len(fingers), pairs
+    from vtwm.encoders.sparsh import SparshEncoder
+
+    encoders = [tactile_encoder(dataset, spec, f)[0] for f in fingers]
+    first = encoders[0]
+    for enc in encoders[1:]:  # one set of weights, each with its own background
+        if isinstance(enc, SparshEncoder) and isinstance(first, SparshEncoder):
+            enc.model = first.model
+    return encoders, True

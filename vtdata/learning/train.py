@@ -1,0 +1,139 @@
+"""``vtdata train-wm``: a world model trained on one or more datasets' latent caches, in a run folder.
+
+A run folder is either new or resumed, never mixed: a folder that already holds files is refused
+without ``resume``, and ``resume`` refuses settings that differ from the run's (naming each).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vtdata.dataset.reader import VtDataset
+from vtdata.errors import VtdataError
+from vtdata.learning.cache import cache_specs, load_caches
+from vtdata.learning.encoders import tactile_encoders
+from vtwm.model import PRESETS, preset
+from vtwm.train import TrainConfig, Trainer
+
+logger = logging.getLogger(__name__)
+
+CHECKPOINT = "ckpt.pt"
+# settings a resumed run may change: how long it runs and how often it reports
+RESUMABLE = ("steps", "eval_every", "save_every")
+
+
+@dataclass
+class TrainWMConfig:
+    """What ``vtdata train-wm`` trains, from what, into where.
+
+    Attributes:
+        dataset: Dataset folder(s); several (one per task, encoded by one `train-encoder` run) train one multi-task model.
+        out: Run folder (ckpt.pt, log.jsonl, config.json).
+        preset: Model preset: tiny or paper.
+        tactile: Train on touch; --no-tactile trains the vision-only baseline (V-WM).
+        finetune_tactile: Fine-tune the tactile encoder with the predictor, as the paper does with Sparsh (needs `vtdata encode DATASET --tactile-frames`).
+        resume: Continue the run in out exactly where its checkpoint stopped.
+    """
+
+    dataset: list[Path] = field(default_factory=list)
+    out: Path = Path("runs/wm")
+    preset: str = field(default="tiny", metadata={"choices": tuple(PRESETS)})
+    tactile: bool = True
+    finetune_tactile: bool = False
+    resume: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.dataset:
+            raise VtdataError("train-wm needs at least one --dataset")
+        self.dataset = [Path(d) for d in self.dataset]
+        self.out = Path(self.out)
+        resolved = [d.resolve() for d in self.dataset]
+        if len(set(resolved)) < len(resolved):
+            raise VtdataError(f"--dataset names a folder twice: {' '.join(map(str, self.dataset))}")
+        if self.finetune_tactile and not self.tactile:
+            raise VtdataError(
+                "--finetune-tactile and --no-tactile exclude each other: the vision-only model has no touch"
+            )
+        if self.preset not in PRESETS:
+            raise VtdataError(f"Unknown --preset {self.preset!r}. Available presets: {', '.join(sorted(PRESETS))}")
+
+
+def check_run_folder(cfg: TrainWMConfig) -> Path:
+    """The checkpoint path, once the run folder is known to be new (or, resuming, to hold a run)."""
+    out = cfg.out
+    if out.exists() and not out.is_dir():
+        raise VtdataError(f"--out {out} is a file; a run folder is a directory")
+    ckpt = out / CHECKPOINT
+    if cfg.resume:
+        if not ckpt.is_file():
+            raise VtdataError(f"--resume: no checkpoint at {ckpt}")
+        return ckpt
+    if ckpt.exists():
+        raise VtdataError(f"{ckpt} exists; pass --resume to continue it, or choose another --out")
+    if out.is_dir() and any(out.iterdir()):
+        raise VtdataError(
+            f"{out} already holds files but no checkpoint; a run folder must be new: choose another --out"
+        )
+    return ckpt
+
+
+def resume_differences(run: Path, model: dict[str, Any], train: dict[str, Any], meta: dict[str, Any]) -> list[str]:
+    """How the settings asked for differ from the run's own (its ``config.json``)."""
+    path = run / "config.json"
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise VtdataError(f"{path} is unreadable ({exc}); the run cannot be resumed") from None
+    problems = []
+    for part, now in (("model", model), ("train", train)):
+        then = saved.get(part, {})
+        for key in sorted(set(then) | set(now)):
+            if part == "train" and key in RESUMABLE:
+                continue
+            if _plain(then.get(key)) != _plain(now.get(key)):
+                problems.append(f"{part}.{key}: run has {then.get(key)!r}, asked for {now.get(key)!r}")
+    if [str(Path(d).resolve()) for d in saved.get("meta", {}).get("datasets", [])] != meta["datasets"]:
+        problems.append(f"datasets: run has {saved.get('meta', {}).get('datasets')}, asked for {meta['datasets']}")
+    return problems
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def train_world_model(cfg: TrainWMConfig, train: TrainConfig, progress: bool = True) -> dict[str, Any]:
+    """Train (or resume) the run; returns ``{"step", "loss", "checkpoint", "trained"}`` (``trained``:
+    steps taken by this call; 0 when the run had already reached ``train.steps``)."""
+    ckpt = check_run_folder(cfg)
+    datasets = [d.resolve() for d in cfg.dataset]
+    data = load_caches(datasets, use_tactile=cfg.tactile, tactile_frames=cfg.finetune_tactile)
+    encoders = None
+    if cfg.finetune_tactile:
+        specs = {str(d): cache_specs(d)["tactile"] for d in datasets}
+        if len(set(specs.values())) > 1:
+            raise VtdataError(f"the datasets' tactile encoders differ: {specs}")
+        encoders, _ = tactile_encoders(VtDataset(datasets[0]), specs[str(datasets[0])])
+    shapes = {"vision_tokens": data.vision[0].shape[1], "vision_dim": data.vision[0].shape[2]}
+    if data.tactile:
+        shapes.update(tactile_tokens=data.tactile[0].shape[1], tactile_dim=data.tactile[0].shape[2])
+    model_cfg = preset(cfg.preset, use_tactile=cfg.tactile, **shapes)
+    train = TrainConfig(**{**asdict(train), "finetune_tactile": cfg.finetune_tactile})
+    meta = {"datasets": [str(d) for d in datasets]}  # eval-plan / eval-rollouts find the training data here
+    if cfg.resume:
+        problems = resume_differences(cfg.out, asdict(model_cfg), asdict(train), meta)
+        if problems:
+            raise VtdataError(f"Cannot resume {cfg.out} with other settings: " + "; ".join(problems))
+    trainer = Trainer(data, model_cfg, train, cfg.out, tactile_encoders=encoders, meta=meta)
+    if cfg.resume:
+        trainer.load(ckpt)
+    rows = trainer.fit(progress=progress)
+    return {
+        "step": trainer.step,
+        "loss": rows[-1]["loss"] if rows else None,
+        "checkpoint": ckpt,
+        "trained": len(rows),
+    }
