@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from collections import defaultdict
@@ -24,7 +25,7 @@ from teleop.tasks import Task, load
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["EnvConfig", "Frame", "ProprioSample", "SimEnv"]
+__all__ = ["EnvConfig", "Frame", "ProprioSample", "SimEnv", "SimState"]
 
 
 @dataclass
@@ -85,6 +86,33 @@ class Frame:
     fingertip_pos: np.ndarray
     tactile_samples: list[TactileSample]
     proprio_samples: list[ProprioSample] = field(default_factory=list)
+
+
+@dataclass
+class SimState:
+    """Everything :meth:`SimEnv.restore` needs to continue exactly from a moment of an episode.
+
+    Attributes:
+        physics: MuJoCo's integration state (``mj_getState`` with ``mjSTATE_INTEGRATION``).
+        arm_q: The IK's own joint solution [rad] (it integrates apart from the physics).
+        posture: The IK's posture target [rad].
+        wrist_target: The wrist target (position [m], wxyz quaternion) and whether it was clamped.
+        hand_state: Hand closure state 0..1.
+        task: The task's own state (:meth:`teleop.tasks.Task.snapshot`).
+        noise: Each sensor's noise source (generator state and bank).
+        step_index: Control steps since reset.
+        t0: Simulated time of the reset [s].
+    """
+
+    physics: np.ndarray
+    arm_q: np.ndarray
+    posture: np.ndarray
+    wrist_target: tuple[np.ndarray, np.ndarray, bool]
+    hand_state: float
+    task: dict
+    noise: list
+    step_index: int
+    t0: float
 
 
 class SimEnv:
@@ -190,6 +218,45 @@ class SimEnv:
             samples.append(self._sense())
         frame = self._observe(samples)
         frame.proprio_samples = proprio
+        return frame
+
+    def snapshot(self) -> SimState:
+        """The state of the simulation now (physics, controllers, task, sensor noise)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, physics, spec)
+        w = self.wrist
+        return SimState(
+            physics=physics,
+            arm_q=w.configuration.q.copy(),
+            posture=np.asarray(w.posture_task.target_q).copy(),
+            wrist_target=(w.target_pos.copy(), w.target_quat.copy(), w.clamped),
+            hand_state=self.hand.state,
+            task=self.task.snapshot(),
+            noise=copy.deepcopy([s.noise for s in self.sensors]),
+            step_index=self._step_index,
+            t0=self._t0,
+        )
+
+    def restore(self, state: SimState, observe: bool = True) -> Frame | None:
+        """Continue from ``state`` exactly as the episode did (the same actions give the same frames);
+        returns the frame observed there (None with ``observe`` off: no rendering)."""
+        mujoco.mj_setState(self.model, self.data, state.physics, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+        w = self.wrist
+        w.configuration.update(state.arm_q.copy())
+        w.posture_task.set_target(state.posture.copy())
+        w.target_pos, w.target_quat, w.clamped = (
+            state.wrist_target[0].copy(),
+            state.wrist_target[1].copy(),
+            state.wrist_target[2],
+        )
+        self.hand.state = state.hand_state
+        self.task.restore(state.task)
+        self._step_index, self._t0 = state.step_index, state.t0
+        frame = self._observe([self._sense()]) if observe else None
+        for sensor, noise in zip(self.sensors, copy.deepcopy(state.noise), strict=True):
+            sensor.noise = noise  # after observing: the noise goes on as it did from this moment
         return frame
 
     def _proprio(self) -> ProprioSample:

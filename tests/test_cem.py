@@ -78,7 +78,7 @@ def test_latent_goal_cost_plans_through_a_world_model_rollout():
     from vtwm.model import WorldModel, preset
 
     torch.manual_seed(0)
-    cfg = preset("tiny", vision_tokens=4, tactile_tokens=4)
+    cfg = preset("tiny", vision_tokens=4, tactile_tokens=4, predict_delta=False)  # untrained: its output must vary
     model = WorldModel(cfg).eval()
     vision, tactile = torch.randn(2, 4, cfg.vision_dim), torch.randn(2, 4, cfg.tactile_dim)
     past = torch.zeros(1, 5, 8)

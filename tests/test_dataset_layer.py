@@ -161,7 +161,9 @@ def make_layout1(src: Path, dst: Path) -> Path:
 
     ds = VtDataset(src)
     remove_feature(
-        LeRobotDataset("vtdata/src", root=src, video_backend="pyav"), list(schema.EPISODE_KEYS), output_dir=dst
+        LeRobotDataset("vtdata/src", root=src, video_backend="pyav"),
+        [*schema.EPISODE_KEYS, schema.PHASE_KEY],
+        output_dir=dst,
     )
     info = json.loads((dst / "meta/info.json").read_text())
     for ft in info["features"].values():

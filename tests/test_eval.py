@@ -38,6 +38,17 @@ def test_frechet_distance_matches_hand_computed_cases():
         frechet(a, np.zeros((0, 2)))
 
 
+def test_mcnemar_counts_discordant_pairs_and_gives_the_exact_p():
+    from vtdata.eval.report import mcnemar
+
+    a = [True] * 8 + [False] * 12
+    b = [True] * 2 + [False] * 18
+    t = mcnemar(a, b)
+    assert (t["both"], t["only_a"], t["only_b"], t["neither"]) == (2, 6, 0, 12)
+    assert t["p"] == pytest.approx(2 / 2**6)  # all 6 discordant pairs one way
+    assert mcnemar(a, a)["p"] == 1.0
+
+
 def test_wilson_interval_and_paired_t_test():
     lo, hi = wilson_interval(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-3) and hi == pytest.approx(0.7634, abs=1e-3)
@@ -113,6 +124,7 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
     out = runs["root"] / "plan" / "report.json"
     argv = ["eval-plan", "--task", "push", "--checkpoint", str(runs["vt"]), str(runs["v"]), "--out", str(out)]
     small = ["--trials", "2", "--attempts", "2", "--population", "8", "--iterations", "2", "--horizon", "3"]
+    small += ["--protocol", "final", "--max-demo-seconds", "2"]
     rrd = runs["root"] / "plan" / "plans.rrd"
     assert cli_main([*argv, *small, "--save", str(rrd)]) == 0
     report = json.loads(out.read_text())
@@ -123,10 +135,11 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
         assert 0.0 <= lo <= report["success_rate"][name] <= hi <= 1.0
         assert len(model["per_trial"]) == 2 and report["plan_time_s"][name] > 0
         for trial in model["per_trial"]:
-            assert 1 <= trial["attempts"] <= 2 and trial["plans"] == trial["attempts"]  # open loop: one plan each
-            assert trial["success"] or trial["attempts"] == 2  # a failed trial used every attempt
+            (goal,) = trial["subgoals"]  # the final protocol: one goal
+            assert 1 <= goal["calls"] <= 2 and trial["plans"] == goal["calls"]  # open loop: one plan per call
+            assert goal["reached"] or goal["calls"] == 2  # an unreached goal used every call
     assert report["models"]["vt"]["use_tactile"] and not report["models"]["v"]["use_tactile"]
-    assert "| push | vt | touch |" in out.with_suffix(".md").read_text()
+    assert "| push | vt | world model, touch |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").stat().st_size > 1000
     rows = _rows(rrd)  # each trial's first plan, imagined beside executed (3 steps x 2 trials)
     assert rows["/rollout/vt/predicted"] == rows["/rollout/vt/real"] == rows["/rollout/v/predicted"] == 6
@@ -134,6 +147,15 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
     mpc = runs["root"] / "plan" / "mpc.json"
     mpc_argv = ["eval-plan", "--task", "push", "--checkpoint", str(runs["v"]), "--out", str(mpc), "--mpc"]
     assert cli_main([*mpc_argv, *small[:2], "--attempts", "1", *small[4:]]) == 0
+    # the floors plan through the same dataset: copy-last and random, in one report with a paired test
+    floors = runs["root"] / "plan" / "floors.json"
+    argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "random", "--dataset", str(runs["data"])]
+    assert cli_main([*argv, "--out", str(floors), *small]) == 0
+    report = json.loads(floors.read_text())
+    assert set(report["models"]) == {"copy-last", "random"} and "copy-last vs random" in report["paired"]
+    assert report["models"]["random"]["planner"] == "random"
+    assert cli_main([*argv, "--out", str(floors), *small, "--cost", "privileged"]) == 2  # a world model's cost only
+    assert cli_main(["eval-plan", "--task", "push", "--checkpoint", "oracle"]) == 2  # needs --dataset
     trials = json.loads(mpc.read_text())["models"]["v"]["per_trial"]
     assert all(t["plans"] == 3 for t in trials)
     capsys.readouterr()
@@ -229,7 +251,7 @@ def test_goal_images_from_a_dataset_are_its_successful_last_frames(runs):
         assert len(goals) == len(wins)
         _ep = VtDataset(runs["data"]).episode(wins[0])
         table, videos = _ep.columns, _ep.videos
-        np.testing.assert_array_equal(goals[0], videos[schema.SCENE_KEY][len(table["frame_index"]) - 1])
+        np.testing.assert_array_equal(goals[0][0], videos[schema.SCENE_KEY][len(table["frame_index"]) - 1])
     with pytest.raises(VtdataError, match="recorded for task 'push', not 'wipe_cloth'"):
         dataset_goals(runs["data"], "wipe_cloth")
 
@@ -249,7 +271,7 @@ def test_a_multi_task_plan_report_has_a_row_per_task_and_model():
     assert report["success_rate"] == {"push": {"vt": 0.25, "v": 0.0}, "wipe_cloth": {"vt": 0.5, "v": 0.25}}
     assert report["ci95"]["wipe_cloth"]["vt"] == list(wilson_interval(2, 4))
     md = plan_markdown(report)
-    assert "| wipe_cloth | v | vision only | 1/4 |" in md and md.count("\n| ") == 5  # header + 4 rows
+    assert "| wipe_cloth | v | world model, vision only | 1/4 |" in md and md.count("\n| ") == 5  # header + 4 rows
     labels, values, *_ = plan_plot(report)
     assert labels == ["push/vt", "push/v", "wipe_c/vt", "wipe_c/v"] and values == [0.25, 0.0, 0.5, 0.25]
     assert plan_plot(reports["push"])[0] == ["vt", "v"]  # one task: bars named by model only
@@ -310,3 +332,21 @@ def test_segments_tile_each_episode_and_cover_its_end():
     data = LatentEpisodes([np.zeros((n, 1, 1), np.float32) for n in (20, 14, 5)], [np.zeros((1, 5, 8))] * 3)
     cfg = RolloutEvalConfig(context=2, horizon=4)  # segments of 6 steps
     assert segments(data, [0, 1, 2], cfg) == [(0, 0), (0, 4), (0, 8), (0, 12), (0, 14), (1, 0), (1, 4), (1, 8)]
+
+
+@pytest.mark.slow
+def test_the_paper_protocol_starts_above_the_button_and_the_oracle_presses_it(tmp_path):
+    """press_button under the paper protocol: the trial starts where the demonstrator hovers above the cap,
+    and CEM with the simulator itself as the model (privileged cost) reaches the pressed state."""
+    data = tmp_path / "press"
+    record(RecordConfig(task="press_button", episodes=2, out=data, seed=1, failure_rate=0.0), progress=False)
+    assert cli_main(["train-encoder", str(data), "--steps", "20"]) == 0
+    assert cli_main(["encode", str(data)]) == 0
+    out = tmp_path / "oracle.json"
+    argv = ["eval-plan", "--task", "press_button", "--checkpoint", "oracle", "--dataset", str(data), "--out", str(out)]
+    small = ["--trials", "1", "--population", "24", "--iterations", "4", "--horizon", "6", "--cost", "privileged"]
+    assert cli_main([*argv, *small]) == 0
+    (trial,) = json.loads(out.read_text())["models"]["oracle"]["per_trial"]
+    assert trial["start"] == "press" and [s["phase"] for s in trial["subgoals"]] == ["press"]
+    assert trial["subgoals"][0]["final_distance_m"] < 0.05
+    assert trial["success"]  # the cap clicked

@@ -78,3 +78,25 @@ def test_bad_actions_are_rejected_with_a_clear_message(values, fragment):
     with pytest.raises(InvalidAction, match=None) as info:
         Action.from_array(values)
     assert fragment in str(info.value)
+
+
+def test_the_lean_solve_is_mink_solve_ik_exactly(push_env):
+    """The wrist IK's specialized assembly gives mink's own solution, step after step."""
+    from teleop.ik import WristController
+    from teleop.robot import ARM_HOME, build_ik_spec
+
+    model = build_ik_spec().compile()
+    lean, ref = WristController(model, push_env.config.ik), WristController(model, push_env.config.ik)
+    rng = np.random.default_rng(3)
+    q0 = ARM_HOME + rng.normal(0, 0.05, 7)
+    for c in (lean, ref):
+        c.reset(q0, posture=ARM_HOME)
+    for k in range(120):  # wander, with fast bursts that hit the velocity limits
+        dpos = rng.normal(0, 0.004 if k % 30 else 0.06, 3)
+        rot = rng.normal(0, 0.02, 3)
+        dquat = np.concatenate(
+            [[np.cos(np.linalg.norm(rot) / 2)], np.sin(np.linalg.norm(rot) / 2) * rot / np.linalg.norm(rot)]
+        )
+        for c in (lean, ref):
+            c.apply_delta(dpos, dquat)
+        np.testing.assert_allclose(lean.solve(1 / 30), ref.solve_with_mink(1 / 30), rtol=0, atol=1e-12)

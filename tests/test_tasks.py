@@ -111,3 +111,87 @@ def test_wrench_only_sensing_matches_the_full_render():
         assert bool(frame.tactile) == render
     assert np.abs(forces[0]).max() > 1.0  # the pads do press the cube
     np.testing.assert_array_equal(forces[0], forces[1])
+
+
+@pytest.mark.parametrize("task", ["push", "press_button", "scribble_marker"])
+def test_a_restored_snapshot_continues_exactly_as_the_episode_did(task):
+    """Physics, controllers, the task's own state and the sensors' noise all come back."""
+
+    env = SimEnv(task, EnvConfig(camera_height=48, camera_width=64))
+    demo = demos.load(task, "success", env.config.ctrl_dt, seed=5)
+    frame = env.reset(5)
+    demo.reset(frame)
+    actions, frames, snap = [], [], None
+    for k in range(45):
+        if k == 15:
+            snap = env.snapshot()
+        action = demo.act(frame)
+        actions.append(action)
+        frame = env.step(action)
+        frames.append(frame)
+    env.restore(snap)
+    for k in range(15, 45):
+        again = env.step(actions[k])
+        ref = frames[k]
+        np.testing.assert_array_equal(again.wrist_pos, ref.wrist_pos)
+        np.testing.assert_array_equal(again.env_state, ref.env_state)
+        np.testing.assert_array_equal(again.tactile_force, ref.tactile_force)
+        np.testing.assert_array_equal(again.scene, ref.scene)
+        for finger in again.tactile:
+            np.testing.assert_array_equal(again.tactile[finger], ref.tactile[finger])
+        assert again.success == ref.success and again.index == ref.index
+    env.close()
+
+
+@pytest.mark.parametrize("name", sorted(TASKS))
+def test_every_planning_episode_names_phases_its_demonstrator_goes_through(name, tmp_path):
+    """The start and the subgoals come in the demonstrator's order."""
+    from teleop.demos.milestones import demonstrate
+
+    env = SimEnv(name, EnvConfig(render_camera=False, render_tactile=False))
+    demo = demonstrate(env, seed=10_001, max_steps=round(40 / env.config.ctrl_dt))
+    plan = env.task.planning
+    assert [m.phase for m in demo.subgoals] == list(plan.subgoals)
+    steps = [demo.start.step] + [m.step for m in demo.subgoals]
+    assert steps == sorted(steps) and demo.start.step < demo.subgoals[0].step
+    assert demo.phases[-1] == "done" and len(set(demo.phases)) == len(demo.phases)  # each phase once, in order
+    # restoring the start reproduces the frame there (observed from the state itself, where a frame after
+    # a step was observed one physics step behind it: within a step's motion)
+    frame = env.restore(demo.start.state)
+    np.testing.assert_allclose(frame.wrist_pos, demo.start.frame.wrist_pos, atol=2e-3)
+    np.testing.assert_allclose(frame.env_state, demo.start.frame.env_state, atol=2e-3)
+    env.close()
+
+
+def test_a_batch_rollout_ends_where_stepping_the_env_does():
+    """Many candidates from one state, natively: the same final states as SimEnv.step one by one."""
+    import mujoco
+
+    from teleop import demos
+    from teleop.rollout import BatchRollout
+
+    env = SimEnv("push", EnvConfig(render_camera=False, render_tactile=False))
+    demo = demos.load("push", "success", env.config.ctrl_dt, seed=2)
+    frame = env.reset(2)
+    demo.reset(frame)
+    for _ in range(50):  # into the episode: the arm moving, the fingers near the object
+        frame = env.step(demo.act(frame))
+    state = env.snapshot()
+    rng = np.random.default_rng(0)
+    actions = np.zeros((3, 25, 8))
+    actions[..., :3] = rng.normal(0, 0.003, (3, 25, 3))
+    actions[..., 3] = 1.0
+    actions[..., 3:7] += rng.normal(0, 0.01, (3, 25, 4))
+    actions[..., 7] = rng.uniform(0, 1, (3, 25))
+    batch = BatchRollout(env, 3)
+    final = batch.run(state, actions)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    for p in range(3):
+        env.restore(state, observe=False)
+        for t in range(25):
+            env.step(actions[p, t])
+        ref = np.empty(mujoco.mj_stateSize(env.model, full))
+        mujoco.mj_getState(env.model, env.data, ref, full)
+        np.testing.assert_allclose(final[p], ref, rtol=0, atol=1e-7)
+    assert not np.allclose(final[0], final[1])
+    env.close()

@@ -13,6 +13,17 @@ from vtwm.model import PRESETS, ConfigError, WorldModel, preset
 from vtwm.train import TrainConfig, Trainer, get_lr
 
 
+def untrained(cfg) -> WorldModel:
+    """A fresh model whose output heads are drawn like its other layers (a delta model's heads start at
+    zero, so its predictions would not depend on its inputs at all)."""
+    model = WorldModel(cfg)
+    with torch.no_grad():
+        for head in (model.vision_out, getattr(model, "tactile_out", None)):
+            if head is not None:
+                head.weight.normal_(0.0, 0.02)
+    return model.eval()
+
+
 def _inputs(cfg, b=2, t=4, seed=0):
     g = torch.Generator().manual_seed(seed)
     vision = torch.randn(b, t, cfg.vision_tokens, cfg.vision_dim, generator=g)
@@ -25,7 +36,7 @@ def _inputs(cfg, b=2, t=4, seed=0):
 def test_every_preset_predicts_next_latents_of_the_right_shape(name):
     cfg = preset(name)
     torch.manual_seed(0)
-    model = WorldModel(cfg).eval()
+    model = untrained(cfg)
     vision, actions, tactile = _inputs(cfg, b=1, t=2)
     with torch.no_grad():
         pv, pt = model(vision, actions, tactile)
@@ -38,7 +49,7 @@ def test_every_preset_predicts_next_latents_of_the_right_shape(name):
 def test_predictions_are_causal_in_frames_and_actions():
     cfg = preset("tiny")
     torch.manual_seed(0)
-    model = WorldModel(cfg).eval()
+    model = untrained(cfg)
     vision, actions, tactile = _inputs(cfg, t=6)
     with torch.no_grad():
         base_v, base_t = model(vision, actions, tactile)
@@ -57,6 +68,40 @@ def test_predictions_are_causal_in_frames_and_actions():
             assert (model(vision, a3, tactile)[0][:, k] - base_v[:, k]).abs().amax() > 1e-4
 
 
+def test_an_untrained_delta_model_copies_the_last_frame_and_a_direct_one_does_not():
+    for delta in (True, False):
+        cfg = preset("tiny", predict_delta=delta)
+        torch.manual_seed(0)
+        model = WorldModel(cfg).eval()
+        model.set_normalization(
+            {"vision": (torch.full((cfg.vision_dim,), 2.0), torch.full((cfg.vision_dim,), 3.0)),
+             "action": (torch.zeros(cfg.action_dim), torch.full((cfg.action_dim,), 0.01))}
+        )  # fmt: skip
+        vision, actions, tactile = _inputs(cfg, t=3)
+        with torch.no_grad():
+            pv, pt = model(vision, actions, tactile)
+        assert torch.allclose(pv, vision, atol=1e-6) == delta
+        assert torch.allclose(pt, tactile, atol=1e-6) == delta
+
+
+def test_inputs_are_standardized_with_the_training_statistics():
+    """Scaling the actions and their statistics together leaves every prediction unchanged."""
+    cfg = preset("tiny")
+    torch.manual_seed(0)
+    model = untrained(cfg)
+    vision, actions, tactile = _inputs(cfg, t=3)
+    stats = {"action": (torch.zeros(8), torch.full((8,), 0.004))}
+    model.set_normalization(stats)
+    with torch.no_grad():
+        small = model(vision, actions * 0.004, tactile)[0]
+        model.set_normalization({"action": (torch.zeros(8), torch.ones(8))})
+        unit = model(vision, actions, tactile)[0]
+    torch.testing.assert_close(small, unit, atol=1e-5, rtol=1e-5)
+    const = {"action": (torch.full((8,), 0.35), torch.zeros(8))}  # a command that never varies keeps scale 1
+    model.set_normalization(const)
+    assert torch.equal(model.action_scale, torch.ones(8)) and torch.equal(model.action_shift, torch.full((8,), 0.35))
+
+
 def test_vision_only_model_has_no_tactile_inputs_or_heads():
     cfg = preset("tiny", use_tactile=False)
     model = WorldModel(cfg)
@@ -73,7 +118,7 @@ def test_vision_only_model_has_no_tactile_inputs_or_heads():
 def test_batched_rollout_matches_step_by_step_prediction():
     cfg = preset("tiny", context=5)
     torch.manual_seed(0)
-    model = WorldModel(cfg).eval()
+    model = untrained(cfg)
     vision, _, tactile = _inputs(cfg, b=1, t=3)
     k, horizon = 4, 4
     actions = torch.randn(k, 3 - 1 + horizon, cfg.action_chunk, cfg.action_dim)
@@ -96,7 +141,7 @@ def test_batched_rollout_matches_step_by_step_prediction():
 def test_cached_rollout_equals_the_exact_one_within_the_context(use_tactile):
     cfg = preset("tiny", context=6, use_tactile=use_tactile)
     torch.manual_seed(0)
-    model = WorldModel(cfg).eval()
+    model = untrained(cfg)
     with torch.no_grad():  # trained-size weights: with the init's 0.02, attention is nearly uniform and hides errors
         for p in model.parameters():
             p.normal_(0.0, 0.3)
@@ -328,3 +373,36 @@ def test_concatenated_datasets_keep_their_episodes_apart_and_need_one_encoder():
     assert {both.groups[e] for e in train}.isdisjoint({both.groups[e] for e in val})  # an episode stays whole
     with pytest.raises(ConfigError, match=r"different encoders.*train-encoder DIR1 DIR2"):
         LatentEpisodes.concat([part(2, "enc"), part(2, "other")])
+
+
+def _action_driven(seed=0, episodes=6, steps=20):
+    """Latent episodes whose next frame is the current one moved by the actions (and nothing else)."""
+    rng = np.random.default_rng(seed)
+    mix = rng.normal(0, 1, (8, 4 * 4)).astype(np.float32)
+    vision, actions = [], []
+    for _ in range(episodes):
+        a = (rng.normal(0, 0.004, (steps, 5, 8))).astype(np.float32)  # millimetre-sized, like the data
+        v = [rng.normal(0, 1, (4, 4)).astype(np.float32)]
+        for t in range(steps - 1):
+            v.append(v[-1] + (a[t].sum(0) @ mix).reshape(4, 4) * 60.0)
+        vision.append(np.stack(v))
+        actions.append(a)
+    return LatentEpisodes(vision=vision, actions=actions, identity="toy")
+
+
+def test_diagnostics_tell_copy_last_from_a_model_that_uses_its_actions(tmp_path):
+    from vtwm.diagnostics import imagination_report
+
+    data = _action_driven()
+    cfg = preset("tiny", vision_tokens=4, vision_dim=4, use_tactile=False, context=4)
+    fresh = WorldModel(cfg)
+    report = imagination_report(fresh, data, list(range(len(data))), horizons=(1, 3), samples=16)
+    for row in report["horizons"].values():  # an untrained delta model is copy-last and ignores its actions
+        assert row["l1"] == pytest.approx(row["copy_last_l1"], rel=1e-5) and row["action_sensitivity"] < 1e-6
+    train = TrainConfig(steps=600, batch_size=8, lr=3e-3, warmup=10, horizon=1, val_fraction=0.0, save_every=10_000)
+    trainer = Trainer(data, cfg, train, tmp_path / "run")
+    trainer.fit(progress=False)
+    report = imagination_report(trainer.model, data, list(range(len(data))), horizons=(1, 3), samples=16)
+    for row in report["horizons"].values():
+        assert row["l1"] < 0.8 * row["copy_last_l1"]
+        assert row["action_sensitivity"] > 0.33

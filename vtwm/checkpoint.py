@@ -21,13 +21,21 @@ def load_model(path: Path, device: str = "cpu") -> tuple[WorldModel, dict]:
         )
     ckpt = load_checkpoint(path, device)
     try:
-        model = WorldModel(WMConfig(**ckpt["model_config"])).to(device)
-        model.load_state_dict(ckpt["model"])
+        model = WorldModel(WMConfig(**model_config(ckpt))).to(device)
+        missing, unexpected = model.load_state_dict(ckpt["model"], strict=False)
+        released = {f"{n}_{k}" for n in ("action", "vision", "tactile") for k in ("shift", "scale")}
+        if unexpected or set(missing) - released:  # (checkpoints of the first release had no input statistics)
+            raise RuntimeError(f"missing keys {sorted(set(missing) - released)}, unexpected keys {sorted(unexpected)}")
     except (TypeError, RuntimeError) as exc:
         raise InvalidWeights(
             f"{path} is not a valid world-model checkpoint: {str(exc).splitlines()[0][:300]}"
         ) from None
     return model.eval(), ckpt
+
+
+def model_config(ckpt: dict) -> dict:
+    """The checkpoint's predictor settings; those of the first release predicted latents directly."""
+    return {"predict_delta": False, **ckpt["model_config"]}
 
 
 CHECKPOINT_KEYS = ("model", "optimizer", "step", "model_config", "train_config", "encoder_identity")

@@ -86,6 +86,19 @@ class LatentEpisodes:
         val = np.isin(groups, order[:n_val])
         return np.flatnonzero(~val).tolist(), np.flatnonzero(val).tolist()
 
+    def statistics(self, entries: list[int]) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+        """Per-channel ``(mean, std)`` of the actions, vision and tactile latents of ``entries``
+        (what :meth:`vtwm.model.WorldModel.set_normalization` takes)."""
+        entries = entries or list(range(len(self)))
+        parts = {"action": self.actions, "vision": self.vision}
+        if self.tactile:
+            parts["tactile"] = self.tactile
+        out = {}
+        for name, arrays in parts.items():
+            x = np.concatenate([np.asarray(arrays[e]).reshape(-1, arrays[e].shape[-1]) for e in entries])
+            out[name] = (torch.from_numpy(x.mean(0)).float(), torch.from_numpy(x.std(0)).float())
+        return out
+
     def windows(
         self, episodes: list[int], length: int, count: int, generator: torch.Generator
     ) -> dict[str, torch.Tensor]:

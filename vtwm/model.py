@@ -38,6 +38,8 @@ class WMConfig:
         context: Longest context in frames (9 frames = 1.5 s at 6 Hz).
         use_tactile: False gives the vision-only baseline (no tactile inputs or heads).
         dropout: Dropout probability in attention and MLPs.
+        predict_delta: The heads predict the change from the current latents (zero-initialized, so an
+            untrained model copies the last frame) instead of the next latents themselves.
     """
 
     vision_tokens: int = 16
@@ -53,6 +55,7 @@ class WMConfig:
     context: int = 9
     use_tactile: bool = True
     dropout: float = 0.0
+    predict_delta: bool = True
 
     def __post_init__(self) -> None:
         for name in ("vision_tokens", "vision_dim", "action_dim", "action_chunk", "width", "depth", "heads", "context"):
@@ -188,7 +191,16 @@ class WorldModel(nn.Module):
         self._block_list: list[Block] = [b for b in self.blocks if isinstance(b, Block)]  # typed view, same modules
         self.norm = nn.LayerNorm(w)
         self.vision_out = nn.Linear(w, cfg.vision_dim)
+        # inputs are standardized per channel (statistics of the training data, see set_normalization),
+        # so actions of a few millimetres weigh as much as latents of a few units
+        for name, size in (("action", cfg.action_dim), ("vision", cfg.vision_dim), ("tactile", cfg.tactile_dim)):
+            self.register_buffer(f"{name}_shift", torch.zeros(size))
+            self.register_buffer(f"{name}_scale", torch.ones(size))
         self.apply(self._init)
+        if cfg.predict_delta:  # an untrained model predicts no change: copy-last
+            for head in (self.vision_out, getattr(self, "tactile_out", None)):
+                if head is not None:
+                    nn.init.zeros_(head.weight)
 
     @staticmethod
     def _init(module: nn.Module) -> None:
@@ -198,6 +210,20 @@ class WorldModel(nn.Module):
 
     def num_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+    def set_normalization(self, stats: dict[str, tuple[torch.Tensor, torch.Tensor]]) -> None:
+        """Per-channel ``(mean, std)`` of ``action``, ``vision`` and ``tactile`` inputs; channels that
+        do not vary (std ~ 0, e.g. a hand command a task never changes) keep scale 1."""
+        for name, (mean, std) in stats.items():
+            scale = torch.where(std > 1e-6 * (1 + mean.abs()), std, torch.ones_like(std))
+            getattr(self, f"{name}_shift").copy_(mean)
+            getattr(self, f"{name}_scale").copy_(scale)
+
+    def _norm(self, name: str, x: torch.Tensor) -> torch.Tensor:
+        return (x - getattr(self, f"{name}_shift")) / getattr(self, f"{name}_scale")
+
+    def _denorm(self, name: str, x: torch.Tensor) -> torch.Tensor:
+        return x * getattr(self, f"{name}_scale") + getattr(self, f"{name}_shift")
 
     def forward(
         self,
@@ -228,23 +254,31 @@ class WorldModel(nn.Module):
         x, a = self._embed_state(vision, tactile), self._embed_actions(actions)
         for block in self.blocks:
             x, a = block(x, a, window)
-        return self._heads(x)
+        return self._heads(x, vision, tactile)
 
     def _embed_state(self, vision: torch.Tensor, tactile: torch.Tensor | None) -> torch.Tensor:
-        parts = [self.vision_in(vision) + self.vision_pos + self.modality[0]]  # (B, T, Sv, W)
+        parts = [self.vision_in(self._norm("vision", vision)) + self.vision_pos + self.modality[0]]  # (B, T, Sv, W)
         if tactile is not None:
-            parts.append(self.tactile_in(tactile) + self.tactile_pos + self.modality[1])  # (B, T, St, W)
+            parts.append(self.tactile_in(self._norm("tactile", tactile)) + self.tactile_pos + self.modality[1])
         return torch.cat(parts, dim=2)  # (B, T, S, W)
 
     def _embed_actions(self, actions: torch.Tensor) -> torch.Tensor:
-        return self.action_in(actions) + self.action_pos + self.modality[2]  # (B, T, A, W)
+        return self.action_in(self._norm("action", actions)) + self.action_pos + self.modality[2]  # (B, T, A, W)
 
-    def _heads(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def _heads(
+        self, x: torch.Tensor, vision: torch.Tensor, tactile: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Next latents from the last layer's tokens ``x`` and the current latents (for the delta)."""
         x = self.norm(x)
         sv = self.config.vision_tokens
-        vision_next = self.vision_out(x[:, :, :sv])
+        vision_next = self.vision_out(x[:, :, :sv])  # (B, T, Sv, Dv), standardized
         tactile_next = self.tactile_out(x[:, :, sv:]) if self.config.use_tactile else None
-        return vision_next, tactile_next
+        if self.config.predict_delta:
+            vision_next = vision_next + self._norm("vision", vision)
+            if tactile_next is not None and tactile is not None:
+                tactile_next = tactile_next + self._norm("tactile", tactile)
+        vision_out = self._denorm("vision", vision_next)
+        return vision_out, (self._denorm("tactile", tactile_next) if tactile_next is not None else None)
 
     @torch.no_grad()  # not inference_mode: the cached RoPE tables it creates are reused by training
     def rollout(
@@ -313,7 +347,7 @@ class WorldModel(nn.Module):
             for i, block in enumerate(self._block_list):
                 memory = (per_layer[i][0][:, n], per_layer[i][1][:, n])  # (K, H, A, Dh)
                 x, caches[i] = block.step(x, memory, caches[i], n, window, weights[i])
-            pv, pt = self._heads(x)
+            pv, pt = self._heads(x, v, t)
             if n + 1 < c:  # still in the context: the next input is the true frame
                 v, t = vis[:, n + 1 : n + 2], tac[:, n + 1 : n + 2] if tac is not None else None
                 continue

@@ -244,6 +244,9 @@ class Trainer:
             encoder_params / 1e6,
         )
         self.train_eps, self.val_eps = data.split(config.val_fraction, config.seed)
+        self.model.set_normalization(
+            {k: (m.to(self.device), s.to(self.device)) for k, (m, s) in data.statistics(self.train_eps).items()}
+        )
         self.step = 0
         self.window = model_config.context
         if config.horizon >= self.window:

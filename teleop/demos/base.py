@@ -13,6 +13,8 @@ from teleop.action import Action
 from teleop.env import Frame
 from teleop.errors import InvalidName
 
+DONE = "done"  # the phase of a demonstrator that has finished
+
 
 class ActionSource(Protocol):
     """Anything that drives the robot: ``reset`` once per episode, ``act`` per frame (None ends)."""
@@ -34,6 +36,8 @@ class Waypoint:
         hand: Hand command during the segment, 0..1.
         speed: Translation speed toward the waypoint [m/s].
         hold: Time to stay once reached [s].
+        phase: The part of the task this segment belongs to (``approach``, ``contact``, ``push``, ...);
+            consecutive waypoints may share one. Tasks name their planning subgoals by these.
     """
 
     pos: np.ndarray
@@ -41,6 +45,7 @@ class Waypoint:
     hand: float
     speed: float
     hold: float = 0.0
+    phase: str = ""
 
 
 def quat_error_axis_angle(target: np.ndarray, current: np.ndarray) -> np.ndarray:
@@ -104,6 +109,11 @@ class Demonstrator(abc.ABC):
     def reached(self, frame: Frame, index: int) -> None:
         """Called when waypoint ``index`` is done; may rewrite the waypoints after it (closed-loop plans)."""
         return None
+
+    @property
+    def phase(self) -> str:
+        """The phase of the segment under way (``done`` once the last waypoint is reached)."""
+        return self.waypoints[self._index].phase if self._index < len(self.waypoints) else DONE
 
     @property
     def cursor(self) -> tuple[np.ndarray, np.ndarray]:

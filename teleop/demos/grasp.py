@@ -137,10 +137,10 @@ class PickPlaceDemonstrator(Demonstrator):
         wrist = wrist_for_grasp(centre, g.width, g.yaw)
         q, up = self._quat, np.array([0.0, 0.0, 1.0])
         return [
-            Waypoint(wrist + self.approach_height * up, q, 0.0, speed=0.3, hold=0.2),
-            Waypoint(wrist, q, 0.0, speed=0.1, hold=0.2),
-            Waypoint(wrist, q, 1.0, speed=0.1, hold=0.8),
-            Waypoint(wrist + self.lift_height * up, q, 1.0, speed=0.12, hold=0.2),
+            Waypoint(wrist + self.approach_height * up, q, 0.0, speed=0.3, hold=0.2, phase="approach"),
+            Waypoint(wrist, q, 0.0, speed=0.1, hold=0.2, phase="descend"),
+            Waypoint(wrist, q, 1.0, speed=0.1, hold=0.8, phase="grasp"),
+            Waypoint(wrist + self.lift_height * up, q, 1.0, speed=0.12, hold=0.2, phase="lift"),
         ]
 
     def reached(self, frame: Frame, index: int) -> None:
@@ -183,17 +183,17 @@ class PickPlaceDemonstrator(Demonstrator):
         above = self.target - offset + np.array([0.0, 0.0, self.carry_clearance])
         carry = np.array([*above[:2], max(above[2], cursor[2])])
         place = [
-            Waypoint(carry, q, 1.0, speed=self.carry_speed, hold=0.3),
-            Waypoint(above, q, 1.0, speed=0.1, hold=0.3),
+            Waypoint(carry, q, 1.0, speed=self.carry_speed, hold=0.3, phase="carry"),
+            Waypoint(above, q, 1.0, speed=0.1, hold=0.3, phase="align"),
         ]
         self._above_index = index + len(place)
         place += self.at_target(offset, q)
         if self.mode == "drop":  # the grip gives way halfway to the target
             midway = 0.5 * (cursor + carry)
             place = [
-                Waypoint(midway, q, 1.0, speed=0.2),
-                Waypoint(midway, q, 0.0, speed=0.2, hold=0.8),
-                Waypoint(midway + np.array([0.0, 0.0, 0.08]), q, 0.0, speed=0.1, hold=0.3),
+                Waypoint(midway, q, 1.0, speed=0.2, phase="carry"),
+                Waypoint(midway, q, 0.0, speed=0.2, hold=0.8, phase="drop"),
+                Waypoint(midway + np.array([0.0, 0.0, 0.08]), q, 0.0, speed=0.1, hold=0.3, phase="retreat"),
             ]
         self.waypoints[index + 1 :] = place
 
@@ -207,9 +207,9 @@ class PickPlaceDemonstrator(Demonstrator):
         up = np.array([0.0, 0.0, 1.0])
         release = self.target - offset + self.release_clearance * up
         return [
-            Waypoint(release, q, 1.0, speed=self.place_speed, hold=0.3),
+            Waypoint(release, q, 1.0, speed=self.place_speed, hold=0.3, phase="lower"),
             # open part way, back off upward, then open fully
-            *[Waypoint(release, q, h, speed=0.1, hold=self.release_hold) for h in self.release_steps],
-            Waypoint(release + 0.05 * up, q, self.release_steps[-1], speed=0.05, hold=0.1),
-            Waypoint(release + 0.1 * up, q, 0.0, speed=0.1, hold=0.3),
+            *[Waypoint(release, q, h, speed=0.1, hold=self.release_hold, phase="release") for h in self.release_steps],
+            Waypoint(release + 0.05 * up, q, self.release_steps[-1], speed=0.05, hold=0.1, phase="retreat"),
+            Waypoint(release + 0.1 * up, q, 0.0, speed=0.1, hold=0.3, phase="retreat"),
         ]

@@ -43,7 +43,7 @@ class PressButtonDemonstrator(Demonstrator):
         above = np.array([target[0], target[1], top + 0.08])
         press = np.array([target[0], target[1], z_press])
         return [
-            Waypoint(wrist(above), q, h, speed=0.3, hold=0.3),
-            Waypoint(wrist(press), q, h, speed=0.08, hold=0.4),
-            Waypoint(wrist(above), q, h, speed=0.15, hold=0.2),
+            Waypoint(wrist(above), q, h, speed=0.3, hold=0.3, phase="approach"),
+            Waypoint(wrist(press), q, h, speed=0.08, hold=0.4, phase="press"),
+            Waypoint(wrist(above), q, h, speed=0.15, hold=0.2, phase="release"),
         ]

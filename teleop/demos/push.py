@@ -44,9 +44,11 @@ class PushDemonstrator(Demonstrator):
 
         q, h = HOOK_QUAT, HOOK_HAND
         return [
-            Waypoint(wrist(np.array([back + 0.01, y, top + 0.1])), q, h, speed=0.3, hold=0.3),
-            Waypoint(wrist(np.array([back, y, z_contact])), q, h, speed=0.12, hold=0.15),
+            Waypoint(wrist(np.array([back + 0.01, y, top + 0.1])), q, h, speed=0.3, hold=0.3, phase="approach"),
+            Waypoint(wrist(np.array([back, y, z_contact])), q, h, speed=0.12, hold=0.15, phase="contact"),
             # toppling: the hook catches the top edge and lifts while it yanks
-            Waypoint(wrist(np.array([back - pull, y, z_contact + lift])), q, h, speed=pull_speed, hold=0.2),
-            Waypoint(wrist(np.array([back - pull, y, z_contact + 0.12])), q, h, speed=0.15, hold=0.3),
+            Waypoint(
+                wrist(np.array([back - pull, y, z_contact + lift])), q, h, speed=pull_speed, hold=0.2, phase="push"
+            ),
+            Waypoint(wrist(np.array([back - pull, y, z_contact + 0.12])), q, h, speed=0.15, hold=0.3, phase="retreat"),
         ]

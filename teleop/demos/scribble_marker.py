@@ -52,8 +52,10 @@ class ScribbleMarkerDemonstrator(PickPlaceDemonstrator):
         speed = self.draw_speed * rng.uniform(0.9, 1.1)
         up = np.array([0.0, 0.0, 1.0])
         return [
-            Waypoint(start, q, 1.0, speed=self.place_speed, hold=0.2),
-            *[Waypoint(p, q, 1.0, speed=speed) for p in strokes[1:]],
-            Waypoint(strokes[-1] + 0.08 * up, q, 1.0, speed=0.1),
-            Waypoint(np.array([0.4, strokes[-1][1], 0.35]), q, 1.0, speed=0.2, hold=0.3),  # out of the view
+            Waypoint(start, q, 1.0, speed=self.place_speed, hold=0.2, phase="lower"),
+            *[Waypoint(p, q, 1.0, speed=speed, phase="draw") for p in strokes[1:]],
+            Waypoint(strokes[-1] + 0.08 * up, q, 1.0, speed=0.1, phase="retreat"),
+            Waypoint(
+                np.array([0.4, strokes[-1][1], 0.35]), q, 1.0, speed=0.2, hold=0.3, phase="retreat"
+            ),  # out of the view
         ]

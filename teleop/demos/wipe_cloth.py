@@ -33,12 +33,15 @@ class WipeClothDemonstrator(Demonstrator):
         up, lift = np.array([0.0, 0.0, 0.08]), np.array([0.0, 0.0, 0.03])
         if self.mode == "lift":
             lifted = start + np.array([0.0, 0.04, 0.0]) + lift
-            wipe = [Waypoint(wrist(lifted), q, h, speed=0.08), Waypoint(wrist(end + lift), q, h, speed=0.08)]
+            wipe = [
+                Waypoint(wrist(lifted), q, h, speed=0.08, phase="wipe"),
+                Waypoint(wrist(end + lift), q, h, speed=0.08, phase="wipe"),
+            ]
         else:
-            wipe = [Waypoint(wrist(end), q, h, speed=rng.uniform(0.07, 0.09), hold=0.2)]
+            wipe = [Waypoint(wrist(end), q, h, speed=rng.uniform(0.07, 0.09), hold=0.2, phase="wipe")]
         return [
-            Waypoint(wrist(start + up), q, h, speed=0.3, hold=0.2),
-            Waypoint(wrist(start), q, h, speed=0.08, hold=0.3),
+            Waypoint(wrist(start + up), q, h, speed=0.3, hold=0.2, phase="approach"),
+            Waypoint(wrist(start), q, h, speed=0.08, hold=0.3, phase="contact"),
             *wipe,
-            Waypoint(wrist(end + up), q, h, speed=0.15, hold=0.2),
+            Waypoint(wrist(end + up), q, h, speed=0.15, hold=0.2, phase="retreat"),
         ]

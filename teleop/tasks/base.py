@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import copy
 from dataclasses import dataclass
 
 import mujoco
@@ -17,6 +18,22 @@ class TaskConfig:
     """Settings common to every task (subclasses add their own fields)."""
 
 
+@dataclass(frozen=True)
+class PlanningEpisode:
+    """How planning is evaluated on a task, as VT-WM does: where a trial starts, and the subgoals it plans
+    through, both named by the phases of the task's scripted demonstrator run from the trial's seed.
+
+    Attributes:
+        start: The phase at whose first frame a trial starts (the demonstrator's state there: above the
+            button, object in grasp); None starts from the reset.
+        subgoals: Phases at whose end a subgoal is taken (the demonstrator's frame as the next phase
+            begins), in order; ``done`` is the demonstrator's last frame.
+    """
+
+    start: str | None = None
+    subgoals: tuple[str, ...] = ("done",)
+
+
 class Task(abc.ABC):
     """A task builds its objects into the spec, randomizes them on reset and judges success.
 
@@ -29,6 +46,7 @@ class Task(abc.ABC):
     instruction: str = ""
     object_names: tuple[str, ...] = ()
     hand_preset: str = "power"  # what the 0..1 hand command interpolates: "power" or "pinch"
+    planning: PlanningEpisode = PlanningEpisode()  # the final frame from reset, unless a task says otherwise
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.default_config()
@@ -74,6 +92,14 @@ class Task(abc.ABC):
     @abc.abstractmethod
     def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
         """Whether the task is achieved in the current state."""
+
+    def snapshot(self) -> dict:
+        """The task's own state beyond the bodies (latches, start poses, ink), for :meth:`restore`."""
+        return copy.deepcopy({k: v for k, v in vars(self).items() if k != "config"})
+
+    def restore(self, state: dict) -> None:
+        """Return to a :meth:`snapshot`."""
+        vars(self).update(copy.deepcopy(state))
 
     def after_step(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Called after every control step's physics (tasks with state beyond the bodies update it here)."""

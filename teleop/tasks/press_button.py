@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig
 
 
 @dataclass
@@ -44,6 +44,8 @@ class PressButtonTask(Task):
     name = "press_button"
     description = "Reach a spring-loaded button and press it past its click point."
     instruction = "Press the red button."
+    # reach button: start directly above it, as the paper does
+    planning = PlanningEpisode(start="press", subgoals=("press",))
     object_names = ("button_cap",)
 
     config: PressButtonConfig

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, up_axis, yaw_quat
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, up_axis, yaw_quat
 
 
 @dataclass
@@ -42,6 +42,8 @@ class PushTask(Task):
     name = "push"
     description = "Push a fruit-sized object at least 5 cm toward the robot base without toppling it."
     instruction = "Push the pear toward the robot."
+    # reach & push: establish contact behind the fruit, then pull it toward the base
+    planning = PlanningEpisode(subgoals=("contact", "push"))
     object_names = ("fruit",)
 
     config: PushConfig

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, body_axis, require_placement, sample_apart, yaw_quat
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, body_axis, require_placement, sample_apart, yaw_quat
 
 
 @dataclass
@@ -69,6 +69,8 @@ class RackPlateTask(Task):
     name = "rack_plate"
     description = "Held out: take the plate from its stand and stand it in a slot of the dish rack."
     instruction = "Put the plate in the dish rack."
+    # held out: the plate already in grasp; align it over a slot, then insert it and let go
+    planning = PlanningEpisode(start="carry", subgoals=("align", "retreat"))
     object_names = ("plate", "rack", "stand")
     hand_preset = "pinch"
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
 
 
 @dataclass
@@ -48,6 +48,7 @@ class StackCubesTask(Task):
     name = "stack_cubes"
     description = "Pick the blue cube and stack it on the yellow cube, then let go."
     instruction = "Stack the blue cube on the yellow cube."
+    planning = PlanningEpisode(subgoals=("lift", "retreat"))  # grasp and lift, then place and let go
     object_names = ("blue_cube", "yellow_cube")
     hand_preset = "pinch"
 

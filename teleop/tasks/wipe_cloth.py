@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import Task, TaskConfig, yaw_quat
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, yaw_quat
 
 
 @dataclass
@@ -43,6 +43,7 @@ class WipeClothTask(Task):
     name = "wipe_cloth"
     description = "Press the fingertips onto a cloth and wipe it at least 8 cm sideways."
     instruction = "Wipe the cloth to the left."
+    planning = PlanningEpisode(subgoals=("contact", "wipe"))  # touch the cloth, then wipe it
     object_names = ("cloth",)
 
     config: WipeClothConfig

@@ -18,10 +18,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--task", nargs="+", required=True, help="task name(s) (see `vtdata tasks`); several give one table"
     )
-    parser.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one or more RUN/ckpt.pt")
+    parser.add_argument(
+        "--checkpoint",
+        nargs="+",
+        required=True,
+        help="one or more RUN/ckpt.pt, or the reference planners oracle (the simulator itself), copy-last, random",
+    )
     parser.add_argument("--out", type=Path, default=Path("report.json"), help="report file (default: report.json)")
     parser.add_argument(
-        "--dataset", type=Path, nargs="+", help="the training dataset(s) (default: those the checkpoint names)"
+        "--dataset",
+        type=Path,
+        nargs="+",
+        help="the training dataset(s) (default: those the checkpoint names; the reference planners need it)",
     )
     add_fields(parser, PlanEvalConfig, skip=("task", "goal_dataset", "cem"))
     parser.add_argument(

@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vtdata.learning.train import train_world_model
+    from vtwm.diagnostics import report_lines
     from vtwm.train import TrainingInterrupted
 
     config = from_args(TrainWMConfig, args)
@@ -37,4 +38,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{result['checkpoint']} is already trained to step {result['step']}; raise --steps to train on.")
     else:
         print(f"Trained to step {result['step']}: loss {result['loss']:.4f}; checkpoint {result['checkpoint']}")
+    for line in report_lines(result["imagination"], f"imagination ({result['imagination'].get('split', '')})"):
+        print(line)
     return 0

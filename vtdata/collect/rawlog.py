@@ -36,8 +36,8 @@ class EpisodeRawLog:
         self.writer.metadata(MCAP_EPISODE, {"task": task, "mode": mode, "seed": str(seed)})
         self.writer.event(0.0, f"start task={task} mode={mode} seed={seed}")
 
-    def log(self, frame: Frame, action: np.ndarray) -> None:
-        """One control step: the frame observed and the action then taken."""
+    def log(self, frame: Frame, action: np.ndarray, phase: str = "") -> None:
+        """One control step: the frame observed, the action then taken and the phase it belongs to."""
         w, t = self.writer, frame.time
         if frame.scene is not None:
             w.image(TOPICS["scene"], t, frame.scene, "scene_camera")
@@ -54,6 +54,7 @@ class EpisodeRawLog:
         w.vector(TOPICS["action"], t, ACTION_NAMES, action)
         w.vector(TOPICS["objects"], t, self.object_names, frame.env_state)
         w.vector(TOPICS["success"], t, ["success"], [float(frame.success)])
+        w.text(TOPICS["phase"], t, phase)
         names = schema.FORCE_COMPONENTS
         for sample in frame.tactile_samples:
             for k, finger in enumerate(self.fingers):

@@ -105,8 +105,8 @@ def assign_modes(n: int, failure_rate: float, failure_modes: tuple[str, ...], se
     return modes
 
 
-def frame_record(frame: Frame, action: np.ndarray, instruction: str) -> dict:
-    """One LeRobot frame from an observed frame and the action taken in it."""
+def frame_record(frame: Frame, action: np.ndarray, instruction: str, phase: str) -> dict:
+    """One LeRobot frame from an observed frame, the action taken in it and the phase it belongs to."""
     assert frame.scene is not None, "recording needs the scene camera (EnvConfig.render_camera)"
     return schema.build_frame(
         scene=frame.scene,
@@ -117,6 +117,7 @@ def frame_record(frame: Frame, action: np.ndarray, instruction: str) -> dict:
         action=action,
         success=frame.success,
         instruction=instruction,
+        phase=phase,
     )
 
 
@@ -146,9 +147,10 @@ def run_episode(
     seed: int,
     max_steps: int,
     recorder: Recorder | None,
-    on_frame: Callable[[Frame, np.ndarray], None] | None = None,
+    on_frame: Callable[[Frame, np.ndarray, str], None] | None = None,
 ) -> Frame:
-    """Roll one episode from ``seed``; frames go to ``recorder`` (and ``on_frame``) when given.
+    """Roll one episode from ``seed``; frames go to ``recorder`` (and ``on_frame``) when given, each
+    with the source's phase at that frame (a demonstrator's, else ``teleop``).
 
     Returns:
         The last frame (observed after the last action; not recorded).
@@ -156,18 +158,19 @@ def run_episode(
     frame = env.reset(seed)
     source.reset(frame)
     for _ in range(max_steps):
+        phase = getattr(source, "phase", "teleop")  # the segment the next action belongs to
         action = source.act(frame)
         if action is None:
             break
         if recorder is not None:
-            recorder.add_frame(frame_record(frame, action.to_array(), env.task.instruction))
+            recorder.add_frame(frame_record(frame, action.to_array(), env.task.instruction, phase))
         if on_frame is not None:
-            on_frame(frame, action.to_array())
+            on_frame(frame, action.to_array(), phase)
         frame = env.step(action)
     return frame
 
 
-def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.ndarray], None]]:
+def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.ndarray, str], None]]:
     """A :class:`viz.live.LiveView` for ``env`` and the per-frame callback that feeds it."""
     from teleop.action import ACTION_NAMES
     from viz.episode import StepData
@@ -177,7 +180,7 @@ def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.
     view = LiveView(env.fingers, backgrounds, env.task.object_names, ACTION_NAMES, sink)
     rots = env.data.site_xmat
 
-    def on_frame(frame: Frame, action: np.ndarray) -> None:
+    def on_frame(frame: Frame, action: np.ndarray, phase: str) -> None:
         step = StepData(
             frame.index,
             frame.time,
@@ -197,14 +200,14 @@ def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.
 
 
 def _both(
-    a: Callable[[Frame, np.ndarray], None] | None, b: Callable[[Frame, np.ndarray], None] | None
-) -> Callable[[Frame, np.ndarray], None] | None:
+    a: Callable[[Frame, np.ndarray, str], None] | None, b: Callable[[Frame, np.ndarray, str], None] | None
+) -> Callable[[Frame, np.ndarray, str], None] | None:
     if a is None or b is None:
         return a or b
 
-    def call(frame: Frame, action: np.ndarray) -> None:
-        a(frame, action)
-        b(frame, action)
+    def call(frame: Frame, action: np.ndarray, phase: str) -> None:
+        a(frame, action, phase)
+        b(frame, action, phase)
 
     return call
 

@@ -124,7 +124,7 @@ def run_session(
         if action is None:
             break
         if state.recording:
-            recorder.add_frame(frame_record(frame, action.to_array(), instruction))
+            recorder.add_frame(frame_record(frame, action.to_array(), instruction, "teleop"))
             state.frames += 1
         frame = env.step(action)
         if on_step is not None and on_step(frame, state) is False:

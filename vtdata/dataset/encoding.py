@@ -28,6 +28,13 @@ from lerobot.datasets.compute_stats import RunningQuantileStats, auto_downsample
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 
+def quiet_codecs() -> None:
+    """Keep x264's per-file statistics (about a hundred lines per episode) off stderr: LeRobot restores
+    FFmpeg's own log callback after its encodes, which prints at FFmpeg's level, so both are set."""
+    av.logging.set_level(av.logging.ERROR)
+    av.logging.set_libav_level(av.logging.ERROR)
+
+
 class SequentialVideoEncoder:
     """Buffers an episode's frames per camera and encodes them, camera by camera, at the end.
 
@@ -99,6 +106,7 @@ class SequentialVideoEncoder:
     def finish_episode(self) -> dict[str, tuple[Path, dict | None]]:
         if not self._episode_active:
             raise RuntimeError("No active episode to finish.")
+        quiet_codecs()
         with ThreadPoolExecutor(max_workers=self.workers) as pool:  # the codec releases the GIL
             results = dict(zip(self._frames, pool.map(self._encode, list(self._frames)), strict=True))
         self._frames = {}

@@ -136,6 +136,7 @@ def upgrade(root: Path, progress: bool = True) -> Path:
     table = old.read_columns(["episode_index"])
     episode = np.asarray(table["episode_index"])
     columns = {
+        schema.PHASE_KEY: np.array(["unknown"] * len(episode), dtype=object),  # earlier releases kept none
         schema.EPISODE_SEED_KEY: np.array([[records[e].seed] for e in episode], np.int64),
         schema.EPISODE_MODE_KEY: np.array([records[e].mode for e in episode], dtype=object),
         schema.EPISODE_SUCCESS_KEY: np.array([[records[e].success] for e in episode], bool),
@@ -146,7 +147,7 @@ def upgrade(root: Path, progress: bool = True) -> Path:
         if path.exists():
             raise VtdataError(f"{path} exists (an earlier upgrade stopped); remove it and run again")
     dataset = LeRobotDataset(old.repo_id, root=root, video_backend="pyav")
-    new_features = schema.episode_features()
+    new_features = {**schema.episode_features(), schema.PHASE_KEY: schema.phase_feature()}
     added = add_features(
         dataset,
         {k: (v.reshape(len(episode), -1) if v.dtype != object else v, new_features[k]) for k, v in columns.items()},

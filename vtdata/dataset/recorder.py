@@ -174,6 +174,7 @@ class Recorder:
         import lerobot.datasets.lerobot_dataset  # noqa: F401  (a few seconds: pay it before the first episode)
 
         av.logging.set_level(av.logging.ERROR)  # x264 prints its statistics at INFO
+        av.logging.set_libav_level(av.logging.ERROR)
         self.root = Path(root)
         self.spec = spec
         self.features = spec.lerobot_features()
@@ -262,9 +263,8 @@ class Recorder:
 
     def _feed(self, frame: dict) -> None:
         assert self._dataset is not None
-        self._dataset.add_frame(
-            {k: (np.asarray(v) if k not in ("task", schema.EPISODE_MODE_KEY) else v) for k, v in frame.items()}
-        )
+        strings = ("task", schema.EPISODE_MODE_KEY, schema.PHASE_KEY)
+        self._dataset.add_frame({k: (np.asarray(v) if k not in strings else v) for k, v in frame.items()})
         self._frames += 1
 
     def discard_episode(self) -> None:

@@ -25,6 +25,7 @@ FORCE_KEY = "observation.tactile_force"
 ENV_KEY = "observation.environment_state"
 ACTION_KEY = "action"
 SUCCESS_KEY = "next.success"
+PHASE_KEY = "phase"
 EPISODE_SEED_KEY = "episode.seed"
 EPISODE_MODE_KEY = "episode.mode"
 EPISODE_SUCCESS_KEY = "episode.success"
@@ -136,10 +137,16 @@ def build_features(
             ENV_KEY: {"dtype": "float32", "shape": (len(env_names),), "names": list(env_names)},
             ACTION_KEY: {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
             SUCCESS_KEY: {"dtype": "bool", "shape": (1,), "names": None},
+            PHASE_KEY: phase_feature(),
         }
     )
     features.update(episode_features())
     return features
+
+
+def phase_feature() -> dict:
+    """The per-frame phase: the part of the task under way (a demonstrator's phase, ``teleop``, ``rig``)."""
+    return {"dtype": "string", "shape": (1,), "names": None}
 
 
 def episode_features() -> dict[str, dict]:
@@ -161,11 +168,14 @@ def build_frame(
     action: np.ndarray,
     success: bool,
     instruction: str,
+    phase: str,
 ) -> dict:
     """One LeRobot frame (without the per-episode columns, which the recorder adds when the episode is
     saved). ``state`` comes from :func:`state_vector`; ``tactile`` maps a finger, or a
-    :func:`tactile_key`, to its image."""
+    :func:`tactile_key`, to its image; ``phase`` names the part of the task under way (a
+    demonstrator's phase, ``teleop``, ``rig``)."""
     frame = {
+        PHASE_KEY: str(phase),
         SCENE_KEY: scene,
         STATE_KEY: np.asarray(state, dtype=np.float32),
         FORCE_KEY: np.asarray(tactile_force, dtype=np.float32),
@@ -199,6 +209,10 @@ def validate_frame(frame: Mapping[str, object], features: Mapping[str, dict]) ->
         problems.append("missing 'task' (the natural-language instruction)")
     for key, ft in expected.items():
         if key not in frame:
+            continue
+        if ft["dtype"] == "string":
+            if not isinstance(frame[key], str):
+                problems.append(f"{key}: {type(frame[key]).__name__}, expected a string")
             continue
         value = np.asarray(frame[key])
         shape = tuple(ft["shape"])

@@ -197,7 +197,8 @@ class RecordingSpec:
 
             sidecar = {k: base64.b64decode(v) for k, v in json.loads(record["sidecar"]).items()}
             info, backgrounds = legacy_recording(json.loads(record["info"]), sidecar, features)
-            return cls(info, {**features, **schema.episode_features()}, backgrounds)
+            extra = {schema.PHASE_KEY: schema.phase_feature(), **schema.episode_features()}
+            return cls(info, {**features, **extra}, backgrounds)
         backgrounds = {f: decode_png(v) for f, v in json.loads(record["backgrounds"]).items()}
         info = RecordingInfo.from_dict(json.loads(record["recording"]))
         fps, robot_type = int(record.get("fps", schema.FPS)), record.get("robot_type") or schema.ROBOT_TYPE

@@ -1,15 +1,18 @@
-"""Planning in the simulator: CEM in the world model's imagination, executed through the IK controller.
+"""Planning in the simulator: CEM towards goal images, executed through the IK controller.
 
-Per trial: the task is reset from a seed; the goal image is the task's goal state for that seed (the
-scripted demonstrator's last frame) or a recorded successful episode's last frame; the planner
-encodes the current frame, plans ``H`` steps towards the goal latent and runs them open-loop (or, in
-MPC mode, runs one step and replans); a failed attempt is retried with a fresh context, up to
-``attempts`` times. Success is the task's own predicate at the end of an attempt.
+Per trial, the task's scripted demonstrator runs from the trial's seed and gives the planning episode
+(:mod:`teleop.demos.milestones`). With ``protocol="paper"`` (VT-WM's) the trial starts where the task
+says (the reset, or the demonstrator's state as a phase begins: above the button, plate in grasp)
+and plans through its subgoals (the demonstrator's frames as named phases end); with ``"final"`` it
+starts from the reset with the demonstrator's last frame as the one goal. Each subgoal gets up to
+``attempts`` CEM calls of ``H`` steps, each executed open loop (or, with ``mpc``, one step at a time)
+from a fresh context; the next subgoal starts once it is reached (wrist within 3 cm and every object
+within 2 cm of the demonstrator's state there) or the calls are spent. Success is the task's own
+predicate at the end.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -19,20 +22,34 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from teleop import demos
-from teleop.env import Frame, SimEnv
+from teleop.demos.milestones import Demonstration, demonstrate
+from teleop.env import Frame, SimEnv, SimState
 from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
+from teleop.tasks.base import PlanningEpisode
 from vtdata.dataset import schema
 from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
-from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost
-from vtwm.model import WorldModel
+from vtdata.eval.planners import (
+    COSTS,
+    REFERENCES,
+    CopyLastPlanner,
+    Goal,
+    Observation,
+    OraclePlanner,
+    Planner,
+    RandomPlanner,
+    WorldModelPlanner,
+    reached,
+    state_distance,
+)
+from vtwm.cem import ActionScale, CEMConfig
 
 logger = logging.getLogger(__name__)
 
 GOALS = ("demo", "dataset")
+PROTOCOLS = ("paper", "final")
 
 
 @dataclass
@@ -42,13 +59,17 @@ class PlanEvalConfig:
     Attributes:
         task: Task registry name.
         trials: Initial states (seeds ``seed .. seed + trials - 1``).
-        attempts: Plans per trial, each from a fresh context, until the task succeeds.
+        attempts: CEM calls per subgoal (each from a fresh context), until it is reached.
         mpc: Replan after every executed 6 Hz step (receding horizon) instead of open loop.
         seed: First trial seed (keep it apart from the training episodes' seeds).
-        goal: Goal images: demo (the demonstrator's last frame from the same initial state) or dataset
-            (the last frames of successful episodes of goal_dataset).
+        protocol: paper (the task's start and subgoals, from the demonstrator of the same seed) or final
+            (from the reset to the demonstrator's last frame).
+        goal: Goal images: demo (the demonstrator's frames from the same initial state) or dataset (the
+            frames of successful episodes of goal_dataset at the same phases).
         goal_dataset: Recorded episodes for goal dataset (held out from training).
-        max_demo_seconds: Longest demonstration run for a goal image [s].
+        cost: latent (L2 of the vision latents, what a world model can score) or privileged (the wrist's and
+            objects' distance to the goal state: the oracle only).
+        max_demo_seconds: Longest demonstration run for the goals [s].
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
         cem: Planner settings.
@@ -59,9 +80,11 @@ class PlanEvalConfig:
     attempts: int = 3
     mpc: bool = False
     seed: int = 10_000
+    protocol: str = field(default="paper", metadata={"choices": PROTOCOLS})
     goal: str = field(default="demo", metadata={"choices": GOALS})
     goal_dataset: Path | None = None
-    max_demo_seconds: float = 12.0
+    cost: str = field(default="latent", metadata={"choices": COSTS})
+    max_demo_seconds: float = 40.0
     exact_rollout: bool = False
     cem: CEMConfig = field(default_factory=CEMConfig)
 
@@ -72,50 +95,53 @@ class PlanEvalConfig:
             raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
-        if self.goal not in GOALS:
-            raise VtdataError(f"Unknown goal source {self.goal!r}. Available: {', '.join(GOALS)}")
+        for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS)):  # fmt: skip
+            if value not in valid:
+                raise VtdataError(f"Unknown {name} {value!r}. Available: {', '.join(valid)}")
         if self.goal == "dataset" and self.goal_dataset is None:
             raise VtdataError("goal='dataset' needs goal_dataset (a dataset with successful episodes of the task)")
 
 
-class Planner:
-    """The world model plus CEM: plans from the current 6 Hz context towards a goal latent.
+def planning_episode(env: SimEnv, protocol: str) -> PlanningEpisode:
+    """The task's own planning episode (``paper``), or reset -> last frame (``final``)."""
+    return env.task.planning if protocol == "paper" else PlanningEpisode()
 
-    Args:
-        model: Trained world model (eval mode).
-        scale: Plan units -> dataset action chunks.
-        config: CEM settings (its horizon is the longest plan).
-        cached: Roll out with the key/value cache (see :meth:`vtwm.model.WorldModel.rollout`).
-    """
 
-    def __init__(self, model: WorldModel, scale: ActionScale, config: CEMConfig, cached: bool = True) -> None:
-        self.model, self.scale, self.config, self.cached = model, scale, config, cached
+def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> Demonstration:
+    """The demonstrator run from ``seed`` under the protocol's planning episode."""
+    task = env.task
+    declared = task.planning
+    task.planning = planning_episode(env, cfg.protocol)  # (class attribute shadowed for this run only)
+    try:
+        demo = demonstrate(env, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt))
+    finally:
+        task.planning = declared
+    if not demo.success:
+        logger.warning("the demonstrator did not succeed from seed %d; its frames are the goals anyway", seed)
+    return demo
 
-    def plan(
-        self,
-        vision: torch.Tensor,
-        tactile: torch.Tensor | None,
-        past: torch.Tensor,
-        goal: torch.Tensor,
-        horizon: int,
-        seed: int,
-    ) -> CEMResult:
-        """Best plan ``(horizon, 7)`` from context latents ``(C, ...)`` and the ``C - 1`` action chunks
-        ``past (C-1, A, 8)`` executed between them."""
 
-        def rollout(chunks: torch.Tensor) -> torch.Tensor:  # (P, H, A, 8) -> (P, H, Sv, Dv)
-            actions = torch.cat([past[None].expand(chunks.shape[0], -1, -1, -1), chunks], dim=1)
-            return self.model.rollout(vision, actions, tactile, cached=self.cached)[0]
-
-        cfg = dataclasses.replace(self.config, horizon=horizon, seed=seed)
-        return cem(latent_goal_cost(rollout, goal, self.scale), PLAN_DIM, cfg)
-
-    def imagine(
-        self, vision: torch.Tensor, tactile: torch.Tensor | None, past: torch.Tensor, plan: torch.Tensor
-    ) -> torch.Tensor:
-        """Imagined vision latents ``(H, Sv, Dv)`` of one plan ``(H, 7)`` from the same context."""
-        actions = torch.cat([past, self.scale.to_chunks(plan)])[None]
-        return self.model.rollout(vision, actions, tactile, cached=self.cached)[0][0]
+def dataset_goals(root: Path, task: str, phases: tuple[str, ...] = ("done",)) -> list[list[np.ndarray]]:
+    """Per successful ``task`` episode of a dataset, its scene frame as each of ``phases`` ends (``done``:
+    the last frame)."""
+    ds = VtDataset(root)
+    if ds.task != task:
+        raise VtdataError(f"goal dataset {root} was recorded for task {ds.task!r}, not {task!r}")
+    goals = []
+    for e in range(ds.total_episodes):
+        episode = ds.episode(e, [schema.SCENE_KEY])
+        if not bool(np.asarray(episode.columns[schema.SUCCESS_KEY][-1]).reshape(-1)[0]):
+            continue
+        frames = episode.videos[schema.SCENE_KEY]
+        marks = list(episode.columns.get(schema.PHASE_KEY, []))
+        picked = []
+        for phase in phases:
+            ends = [i + 1 for i in range(len(marks) - 1) if marks[i] == phase and marks[i + 1] != phase]
+            picked.append(frames[min(ends[0], len(frames) - 1)] if ends and phase != "done" else frames[-1])
+        goals.append(picked)
+    if not goals:
+        raise VtdataError(f"{root} has no successful episode to take a goal image from")
+    return goals
 
 
 class _Context:
@@ -135,138 +161,185 @@ class _Context:
         self.vision, self.tactile = self.vision[-self.size :], self.tactile[-self.size :]
         self.chunks = self.chunks[-(self.size - 1) :] if self.size > 1 else []
 
-    def tensors(self) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+    def observation(self, sim: SimState | None = None) -> Observation:
         vision = torch.stack(self.vision)
         present = [t for t in self.tactile if t is not None]
-        tactile = torch.stack(present) if len(present) == len(self.tactile) else None
+        tactile = torch.stack(present) if present and len(present) == len(self.tactile) else None
         past = torch.stack(self.chunks) if self.chunks else torch.zeros(0, self.chunk_len, 8)
-        return vision, tactile, past
-
-
-def goal_image(env: SimEnv, cfg: PlanEvalConfig, seed: int, trial: int, goals: list[np.ndarray]) -> np.ndarray:
-    """The goal scene image of one trial."""
-    if cfg.goal == "dataset":
-        return goals[trial % len(goals)]
-    from vtdata.collect.record import run_episode
-
-    demo = demos.load(cfg.task, "success", env.config.ctrl_dt, seed=seed)
-    last = run_episode(env, demo, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt), None)
-    if not last.success:
-        logger.warning("the demonstrator did not succeed from seed %d; its last frame is the goal anyway", seed)
-    assert last.scene is not None
-    return last.scene
-
-
-def dataset_goals(root: Path, task: str) -> list[np.ndarray]:
-    """Last scene frames of the successful ``task`` episodes in a dataset."""
-    ds = VtDataset(root)
-    if ds.task != task:
-        raise VtdataError(f"goal dataset {root} was recorded for task {ds.task!r}, not {task!r}")
-    goals = []
-    for e in range(ds.total_episodes):
-        episode = ds.episode(e, [schema.SCENE_KEY])
-        if bool(np.asarray(episode.columns[schema.SUCCESS_KEY][-1]).reshape(-1)[0]):
-            goals.append(episode.videos[schema.SCENE_KEY][-1])
-    if not goals:
-        raise VtdataError(f"{root} has no successful episode to take a goal image from")
-    return goals
+        return Observation(vision, tactile, past, sim)
 
 
 def run_trial(
     env: SimEnv,
     encoder: LiveEncoder,
     planner: Planner,
-    goal: torch.Tensor,
     seed: int,
     cfg: PlanEvalConfig,
+    goal_images: list[np.ndarray] | None = None,
     trace: list[dict] | None = None,
 ) -> dict:
-    """One trial from ``seed``: up to ``cfg.attempts`` plans, each executed in the simulator.
+    """One trial from ``seed`` through its subgoals, each with up to ``cfg.attempts`` CEM calls.
 
     With ``trace``, appends the first plan's imagined vision latents and the real ones of the 6 Hz
     steps it executed (to look at them side by side)."""
+    demo = setup_trial(env, cfg, seed)
     horizon, chunk = cfg.cem.horizon, planner.scale.chunk
-    frame: Frame = env.reset(seed)
+    frame: Frame = env.restore(demo.start.state)  # type: ignore[assignment]
     encoder.reset()
     latents = encoder.encode(frame)
-    plan_time, plans, costs, attempt = 0.0, 0, [], 0
-    for attempt in range(1, cfg.attempts + 1):
-        context = _Context(planner.model.config.context, chunk)
-        context.add(latents, None)
-        left = horizon
-        while left > 0:
-            t0 = time.perf_counter()
-            tensors = context.tensors()
-            result = planner.plan(*tensors, goal, left, seed * 1000 + plans)
-            plan_time += time.perf_counter() - t0
-            if trace is not None and plans == 0:
-                trace.append({"seed": seed, "imagined": planner.imagine(*tensors, result.actions), "real": []})
-            plans += 1
-            costs.append(result.cost)
-            run = 1 if cfg.mpc else left
-            for step in planner.scale.to_chunks(result.actions[:run]):  # (A, 8) per 6 Hz step
-                for action in step:
-                    frame = env.step(action.numpy().astype(np.float64))
-                    latents = encoder.encode(frame)
-                context.add(latents, step)
-                if trace is not None and attempt == 1 and len(trace[-1]["real"]) < horizon:
-                    trace[-1]["real"].append(latents[0])
-            left -= run
-        if frame.success:
-            break
+    plan_time, plans, rows = 0.0, 0, []
+    for k, milestone in enumerate(demo.subgoals):
+        image = goal_images[k] if goal_images is not None else milestone.frame.scene
+        assert image is not None
+        goal = Goal.of_frame(encoder.encode_scene(image), milestone.frame)
+        cost, calls = float("nan"), 0
+        for calls in range(1, cfg.attempts + 1):
+            context = _Context(planner.context, chunk)
+            context.add(latents, None)
+            left = horizon
+            while left > 0:
+                t0 = time.perf_counter()
+                obs = context.observation(env.snapshot() if isinstance(planner, OraclePlanner) else None)
+                result = planner.plan(obs, goal, left, seed * 1000 + plans)
+                plan_time += time.perf_counter() - t0
+                if trace is not None and plans == 0:
+                    imagined = planner.imagine(obs, result.actions)
+                    if imagined is not None:
+                        trace.append({"seed": seed, "imagined": imagined, "real": []})
+                plans += 1
+                cost = result.cost
+                run = 1 if cfg.mpc else left
+                for step in planner.scale.to_chunks(result.actions[:run]):  # (A, 8) per 6 Hz step
+                    for action in step:
+                        frame = env.step(action.numpy().astype(np.float64))
+                        latents = encoder.encode(frame)
+                    context.add(latents, step)
+                    if (
+                        trace
+                        and trace[-1]["seed"] == seed
+                        and k == 0
+                        and calls == 1
+                        and len(trace[-1]["real"]) < horizon
+                    ):
+                        trace[-1]["real"].append(latents[0])
+                left -= run
+            if reached(frame, goal):
+                break
+        rows.append(
+            {
+                "phase": milestone.phase,
+                "reached": reached(frame, goal),
+                "calls": calls,
+                "final_cost": cost,
+                "final_distance_m": state_distance(frame.wrist_pos, frame.env_state, goal),
+            }
+        )
     return {
         "seed": seed,
         "success": bool(frame.success),
-        "attempts": attempt,
+        "demo_success": demo.success,
+        "start": demo.start.phase,
+        "subgoals": rows,
+        "subgoals_reached": sum(r["reached"] for r in rows),
         "plans": plans,
         "plan_time_s": plan_time,
         "plan_time_per_plan_s": plan_time / max(plans, 1),
-        "final_cost": costs[-1] if costs else None,
+        "final_cost": rows[-1]["final_cost"] if rows else None,
     }
 
 
+def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale, ckpt_model: object = None) -> Planner:
+    """The planner ``spec`` names: a loaded checkpoint's model, ``oracle``, ``copy-last`` or ``random``."""
+    if spec == "oracle":
+        from vtdata.learning.cache import cache_specs
+        from vtdata.learning.encoders import scene_encoder
+
+        ds = VtDataset(root)
+        return OraclePlanner(
+            cfg.task, ds.env_config(), scene_encoder(ds, cache_specs(root)["vision"]), scale, cfg.cem, cfg.cost
+        )
+    if cfg.cost != "latent":
+        raise VtdataError(f"--cost {cfg.cost} reads the true state: only the oracle can plan with it, not {spec}")
+    if spec == "copy-last":
+        return CopyLastPlanner(scale, cfg.cem)
+    if spec == "random":
+        return RandomPlanner(scale, cfg.cem)
+    assert ckpt_model is not None
+    return WorldModelPlanner(ckpt_model, scale, cfg.cem, cached=not cfg.exact_rollout)  # type: ignore[arg-type]
+
+
 def evaluate_plans(
-    checkpoint: Path,
+    checkpoint: Path | str,
     cfg: PlanEvalConfig,
     dataset: Path | list[Path] | None = None,
     progress: bool = True,
     trace: list[dict] | None = None,
 ) -> dict:
-    """Run ``cfg.trials`` trials with one checkpoint; the per-model part of a report (and, into
-    ``trace``, each trial's first plan imagined and as executed, in vision latents)."""
+    """Run ``cfg.trials`` trials with one checkpoint (or a reference planner: ``oracle``, ``copy-last``,
+    ``random``, observed through ``dataset``'s encoders); the per-model part of a report."""
     from vtdata.learning.cache import load_caches
     from vtwm.checkpoint import load_model
 
-    model, ckpt = load_model(checkpoint)
-    roots = checkpoint_datasets(checkpoint, ckpt, dataset)
-    root = checkpoint_dataset(checkpoint, ckpt, dataset, cfg.task)
+    spec = str(checkpoint)
+    model, ckpt = (None, {}) if spec in REFERENCES else load_model(Path(checkpoint))
+    if model is None:
+        roots = [Path(d) for d in (dataset if isinstance(dataset, list) else [dataset] if dataset else [])]
+        if not roots:
+            raise VtdataError(f"{spec} needs --dataset DIR: the encoders and recording it plans through")
+        from vtdata.dataset.reader import dataset_for_task
+
+        root = dataset_for_task(roots, cfg.task) or roots[0]
+        ckpt = {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)}
+    else:
+        roots = checkpoint_datasets(Path(checkpoint), ckpt, dataset)
+        root = checkpoint_dataset(Path(checkpoint), ckpt, dataset, cfg.task)
     trained_on_task = VtDataset(root).task == cfg.task
     if not trained_on_task:
-        logger.info("%s was not trained on %s: observing it through %s's encoders", checkpoint, cfg.task, root)
+        logger.info("%s was not trained on %s: observing it through %s's encoders", spec, cfg.task, root)
     encoder = LiveEncoder(root, ckpt)
     chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8): all the training data
     scale = ActionScale.from_chunks(chunks)
-    planner = Planner(model, scale, cfg.cem, cached=not cfg.exact_rollout)
+    planner = make_planner(spec, cfg, root, scale, model)
     env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
-    goals = dataset_goals(cfg.goal_dataset, cfg.task) if cfg.goal_dataset is not None else []
+    goals = None
+    if cfg.goal_dataset is not None:
+        phases = planning_episode(env, cfg.protocol).subgoals
+        goals = dataset_goals(cfg.goal_dataset, cfg.task, phases)
     rows = []
+    t0 = time.perf_counter()
     try:
-        for k in tqdm(range(cfg.trials), desc=f"eval-plan {cfg.task}", disable=not progress):
-            seed = cfg.seed + k
-            goal = encoder.encode_scene(goal_image(env, cfg, seed, k, goals))
-            rows.append(run_trial(env, encoder, planner, goal, seed, cfg, trace))
+        for k in tqdm(
+            range(cfg.trials), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec}", disable=not progress
+        ):
+            images = goals[k % len(goals)] if goals is not None else None
+            rows.append(run_trial(env, encoder, planner, cfg.seed + k, cfg, images, trace))
     finally:
         env.close()
+        planner.close()
     successes = sum(r["success"] for r in rows)
+    subgoals = [s for r in rows for s in r["subgoals"]]
     return {
-        "checkpoint": str(checkpoint),
+        "checkpoint": spec,
+        "planner": planner.name,
         "use_tactile": encoder.use_tactile,
         "successes": successes,
         "success_rate": successes / len(rows),
+        "subgoal_rate": sum(s["reached"] for s in subgoals) / max(len(subgoals), 1),
         "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
         "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
+        "wall_s": time.perf_counter() - t0,
         "per_trial": rows,
         "action_scale": scale.to_dict(),
         "dataset": str(root),
         "trained_on_task": trained_on_task,
+        "protocol": cfg.protocol,
+        "cost": cfg.cost,
     }
+
+
+def _cache_identity(root: Path) -> str:
+    import json
+
+    from vtdata.learning.cache import cache_info
+
+    return json.dumps(cache_info(root)["identities"], sort_keys=True)

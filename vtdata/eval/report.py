@@ -20,8 +20,20 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def model_names(checkpoints: list[Path]) -> list[str]:
-    """Short unique names of checkpoints: their run folder names (numbered when they clash)."""
+def mcnemar(a: list[bool], b: list[bool]) -> dict:
+    """Exact McNemar test of two planners' outcomes over the same trials: the discordant pairs, and the
+    two-sided binomial p-value of the split between them (1 when there are none)."""
+    only_a = sum(x and not y for x, y in zip(a, b, strict=True))
+    only_b = sum(y and not x for x, y in zip(a, b, strict=True))
+    n, k = only_a + only_b, min(only_a, only_b)
+    p = min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n) if n else 1.0
+    both = sum(x and y for x, y in zip(a, b, strict=True))
+    return {"both": both, "only_a": only_a, "only_b": only_b, "neither": len(a) - both - n, "p": p}
+
+
+def model_names(checkpoints: list[Path] | list[str]) -> list[str]:
+    """Short unique names of checkpoints: their run folder names (numbered when they clash); a reference
+    planner (``oracle``, ``copy-last``, ``random``) by its own name."""
     names = [Path(c).parent.name or Path(c).stem for c in checkpoints]
     return [f"{n}#{i}" if names.count(n) > 1 else n for i, n in enumerate(names)]
 
@@ -81,6 +93,14 @@ def plan_report(task: str, trials: int, mpc: bool, models: dict[str, dict]) -> d
     """``eval-plan``'s report: per model (by name) success rate, 95 % interval and plan time."""
     for result in models.values():
         result["ci95"] = list(wilson_interval(result["successes"], len(result["per_trial"])))
+    names = list(models)
+    paired = {}
+    for i, a in enumerate(names):  # the same seeds: a paired test between every two planners
+        for b in names[i + 1 :]:
+            sa = [r["success"] for r in models[a]["per_trial"]]
+            sb = [r["success"] for r in models[b]["per_trial"]]
+            if len(sa) == len(sb):
+                paired[f"{a} vs {b}"] = mcnemar(sa, sb)
     return {
         "task": task,
         "trials": trials,
@@ -88,6 +108,7 @@ def plan_report(task: str, trials: int, mpc: bool, models: dict[str, dict]) -> d
         "success_rate": {n: r["success_rate"] for n, r in models.items()},
         "ci95": {n: r["ci95"] for n, r in models.items()},
         "plan_time_s": {n: r["plan_time_s"] for n, r in models.items()},
+        "paired": paired,
         "models": models,
     }
 
@@ -104,7 +125,7 @@ def tasks_plan_report(reports: dict[str, dict]) -> dict:
         "task": list(reports),
         "trials": first["trials"],
         "mpc": first["mpc"],
-        **{key: {t: r[key] for t, r in reports.items()} for key in ("success_rate", "ci95", "plan_time_s")},
+        **{key: {t: r[key] for t, r in reports.items()} for key in ("success_rate", "ci95", "plan_time_s", "paired")},
         "per_task": reports,
     }
 
@@ -116,18 +137,35 @@ def plan_markdown(report: dict) -> str:
         [
             task,
             name,
-            "touch" if r["use_tactile"] else "vision only",
+            _inputs(r),
             f"{r['successes']}/{len(r['per_trial'])}",
             f"{r['success_rate']:.2f} [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]",
+            f"{r.get('subgoal_rate', float('nan')):.2f}",
             f"{r['plan_time_per_plan_s']:.2f}",
             f"{r['plan_time_s']:.2f}",
         ]
         for task, one in per_task.items()
         for name, r in one["models"].items()
     ]
-    header = ["task", "model", "inputs", "successes", "success rate [95% CI]", "s / plan", "plan s / trial"]
+    header = ["task", "model", "planner", "successes", "success rate [95% CI]", "subgoals reached", "s / plan", "plan s / trial"]  # fmt: skip
     title = ", ".join(per_task)
-    return f"# eval-plan: {title} ({'MPC' if report['mpc'] else 'open loop'})\n\n" + markdown_table(header, rows)
+    first = next(iter(next(iter(per_task.values()))["models"].values()))
+    mode = f"{'MPC' if report['mpc'] else 'open loop'}, protocol {first.get('protocol', 'final')}"
+    text = f"# eval-plan: {title} ({mode})\n\n" + markdown_table(header, rows)
+    for task, one in per_task.items():
+        for pair, t in one.get("paired", {}).items():
+            text += (
+                f"\nPaired over the same seeds, {task}, {pair}: both {t['both']}, only the first {t['only_a']}, "
+                f"only the second {t['only_b']}, neither {t['neither']}; exact McNemar p = {t['p']:.3g}\n"
+            )
+    return text
+
+
+def _inputs(result: dict) -> str:
+    planner = result.get("planner", "world model")
+    if planner == "world model":
+        return "world model, touch" if result["use_tactile"] else "world model, vision only"
+    return f"{planner} ({result.get('cost', 'latent')} cost)" if planner == "oracle" else planner
 
 
 def plan_plot(report: dict) -> tuple:

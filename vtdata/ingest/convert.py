@@ -122,6 +122,11 @@ def episode_frames(
             win = windows(stream, clock + lead, window, result.tolerance[stream.name])  # (F, K), oldest first
             for lag in range(1, window):
                 result.index[f"image:{f}:prev{lag}"] = win[:, window - 1 - lag]
+    phases = None  # logs of earlier releases have no phase topic
+    if TOPICS["phase"] in topics:
+        phase_stream = Stream("phase", np.array([m.time for m in topics[TOPICS["phase"]]]))
+        picked = align(clock, [phase_stream], lead=lead).index["phase"]
+        phases = [topics[TOPICS["phase"]][i].data["text"] if i >= 0 else "unknown" for i in picked]
     shape = tuple(spec.features[schema.SCENE_KEY]["shape"])
     frames = []
     for k in np.flatnonzero(result.valid()):
@@ -156,6 +161,7 @@ def episode_frames(
                 action=np.asarray(pick["action"]["value"]),
                 success=pick["success"]["value"][0] > 0.5,
                 instruction=spec.info.instruction,
+                phase=phases[k] if phases is not None else "unknown",
             )
         )
     return frames, result.gaps()

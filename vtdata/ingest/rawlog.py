@@ -63,6 +63,10 @@ SCHEMAS: dict[str, dict] = {
             "position": {"type": "array", "items": {"type": "number"}},
         },
     },
+    "vtdata.Text": {  # the demonstrator's phase per frame
+        "type": "object",
+        "properties": {"timestamp": _TIME, "text": {"type": "string"}},
+    },
     "vtdata.Vector": {  # actions, tactile wrenches, hand state: named numbers
         "type": "object",
         "properties": {
@@ -82,6 +86,7 @@ TOPICS = {
     "objects": "/world/objects",
     "success": "/task/success",
     "events": "/events",
+    "phase": "/demo/phase",
 }
 
 
@@ -171,6 +176,9 @@ class RawLogWriter:
     ) -> None:
         key = "position" if schema == "vtdata.JointState" else "value"
         self.write(topic, schema, t, {"timestamp": _stamp(t), "name": list(names), key: [float(v) for v in values]})
+
+    def text(self, topic: str, t: float, text: str) -> None:
+        self.write(topic, "vtdata.Text", t, {"timestamp": _stamp(t), "text": text})
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         """An MCAP metadata record (string keys and values)."""

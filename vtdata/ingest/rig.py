@@ -217,6 +217,7 @@ def rig_frames(path: Path, mapping: RigMapping) -> tuple[list[dict], dict, tuple
             action=np.zeros(8, np.float32),  # set below, from the next frame
             success=success,
             instruction=mapping.instruction,
+            phase="rig",
         )
         frames.append(frame)
         poses.append((pos, quat))

@@ -19,6 +19,7 @@ from vtwm.encoders.base import FrameDecoder, FrameEncoder
 
 logger = logging.getLogger(__name__)
 
+OBJECTIVES = ("pixels", "objects")
 PAIR_GAP = 5  # frames between the two tactile images Sparsh reads (0.17 s at 30 Hz)
 VISION_SPECS = "ae, cosmos:FOLDER_OR_HUB_ID"
 TACTILE_SPECS = "ae, sparsh:FOLDER_OR_HUB_ID"
@@ -35,6 +36,10 @@ class EncoderTrainConfig:
         seed: Seed of the initialization and the batches.
         scene_hw: Scene frames are resized to this (height, width) [px].
         tactile_hw: Tactile frames are resized to this (height, width) [px].
+        objective: pixels (every pixel's reconstruction error counts the same) or objects (pixels near the
+            task objects and the hand, projected from the recorded poses, weigh object_weight times more, so
+            small objects are not given up for the background).
+        object_weight: Extra weight at the objects' and the hand's centres with objective objects.
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -43,8 +48,14 @@ class EncoderTrainConfig:
     seed: int = 0
     scene_hw: tuple[int, int] = (64, 96)
     tactile_hw: tuple[int, int] = (48, 64)
+    objective: str = field(default="pixels", metadata={"choices": OBJECTIVES})
+    object_weight: float = 20.0
 
     def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise VtdataError(f"Unknown --objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
+        if self.object_weight < 0:
+            raise VtdataError(f"--object-weight must be >= 0, got {self.object_weight}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
         if self.steps < 1 or self.every < 1:
@@ -64,19 +75,26 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     datasets = [VtDataset(r) for r in config.datasets]
     scene: list[np.ndarray] = []
     tactile: list[np.ndarray] = []
+    weights: list[np.ndarray] = []
     for ds in datasets:
         cameras = [schema.SCENE_KEY, *(schema.tactile_key(f) for f in ds.fingers)]
         for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
-            videos = ds.episode(e, cameras).videos
+            episode = ds.episode(e, cameras)
+            videos = episode.videos
             scene += list(videos[schema.SCENE_KEY][:: config.every])
             for key in cameras[1:]:
                 tactile += list(videos[key][:: config.every])
+            if config.objective == "objects":
+                weights += list(
+                    object_weights(ds, episode.columns, config.scene_hw, config.object_weight)[:: config.every]
+                )
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
     paths: dict[str, list[Path]] = {}
     for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
         ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
-        history = train_autoencoder(ae, np.stack(frames), steps=config.steps, seed=config.seed)
+        weight = np.stack(weights) if name == "scene" and weights else None
+        history = train_autoencoder(ae, np.stack(frames), steps=config.steps, seed=config.seed, weights=weight)
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
         paths[name] = [ds.encoder_path(name) for ds in datasets]
         paths[name][0].parent.mkdir(exist_ok=True)
@@ -85,6 +103,29 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             path.parent.mkdir(exist_ok=True)
             shutil.copyfile(paths[name][0], path)
     return paths
+
+
+def object_weights(dataset: VtDataset, columns: dict, hw: tuple[int, int], weight: float) -> np.ndarray:
+    """Per frame, a loss weight map ``(T, h, w)``: 1 everywhere plus ``weight`` at each task object's
+    and the palm's projected position, falling off as a Gaussian about 4 cm wide at the object [m]."""
+    from teleop.camera import project
+    from teleop.scene import SCENE_FOVY
+
+    cfg = dataset.env_config()
+    env = np.stack(list(columns[schema.ENV_KEY])).astype(np.float64)
+    wrist = np.stack(list(columns[schema.STATE_KEY]))[:, None, :3].astype(np.float64)
+    points = np.concatenate([env.reshape(len(env), -1, 7)[..., :3], wrist], axis=1)  # (T, O + 1, 3)
+    h, w = hw
+    cam_pos, cam_target = np.asarray(cfg.camera_pos), np.asarray(cfg.camera_target)
+    px = project(points, cam_pos, cam_target, SCENE_FOVY, h, w)  # (T, O + 1, 2) at the model's input size
+    depth = np.linalg.norm(points - cam_pos, axis=-1)  # (T, O + 1) [m]
+    focal = 0.5 * h / np.tan(np.deg2rad(SCENE_FOVY) / 2)
+    sigma = np.maximum(focal * 0.04 / depth, 1.0)  # [px]
+    rows, cols = np.mgrid[0:h, 0:w]
+    du = cols[None, None] - px[..., 0, None, None]
+    dv = rows[None, None] - px[..., 1, None, None]
+    blobs = np.exp(-(du**2 + dv**2) / (2 * sigma[..., None, None] ** 2)).sum(1)  # (T, h, w)
+    return (1.0 + weight * blobs).astype(np.float32)
 
 
 def scene_encoder(dataset: VtDataset, spec: str) -> FrameEncoder:

@@ -16,12 +16,14 @@ from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 from vtdata.learning.cache import cache_specs, load_caches
 from vtdata.learning.encoders import tactile_encoders
+from vtwm.diagnostics import imagination_report
 from vtwm.model import PRESETS, preset
 from vtwm.train import TrainConfig, Trainer
 
 logger = logging.getLogger(__name__)
 
 CHECKPOINT = "ckpt.pt"
+IMAGINATION = "imagination.json"  # copy-last baseline and action sensitivity of the trained model
 # settings a resumed run may change: how long it runs and how often it reports
 RESUMABLE = ("steps", "eval_every", "save_every")
 
@@ -131,9 +133,14 @@ def train_world_model(cfg: TrainWMConfig, train: TrainConfig, progress: bool = T
     if cfg.resume:
         trainer.load(ckpt)
     rows = trainer.fit(progress=progress)
+    held_out = trainer.val_eps or trainer.train_eps
+    imagination = imagination_report(trainer.model, data, held_out, seed=train.seed)
+    imagination["split"] = "validation" if trainer.val_eps else "training (no episode held out)"
+    (cfg.out / IMAGINATION).write_text(json.dumps(imagination, indent=2))
     return {
         "step": trainer.step,
         "loss": rows[-1]["loss"] if rows else None,
         "checkpoint": ckpt,
         "trained": len(rows),
+        "imagination": imagination,
     }

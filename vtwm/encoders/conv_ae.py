@@ -111,9 +111,15 @@ class ConvAutoencoder(nn.Module):
         z = tokens.transpose(1, 2).reshape(tokens.shape[0], self.config.latent_dim, h, w)
         return self.decoder(z)  # (B, 3, H, W) in about [0, 1]
 
-    def reconstruction_loss(self, frames: torch.Tensor) -> torch.Tensor:
+    def reconstruction_loss(self, frames: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+        """Mean squared error of the reconstruction; with ``weights`` ``(B, h, w)`` at ``input_hw``, each
+        pixel's error weighted (normalized by the mean weight)."""
         x = self._prepare(frames)
-        return F.mse_loss(self._reconstruct(self.encode(frames)), x)
+        err = (self._reconstruct(self.encode(frames)) - x) ** 2  # (B, 3, h, w)
+        if weights is None:
+            return err.mean()
+        w = weights[:, None]
+        return (err * w).mean() / w.mean()
 
     def save(self, path: Path) -> None:
         torch.save({"config": asdict(self.config), "name": self.name, "state": self.state_dict()}, path)
@@ -135,13 +141,21 @@ class ConvAutoencoder(nn.Module):
 
 
 def train_autoencoder(
-    model: ConvAutoencoder, frames: np.ndarray, steps: int, batch_size: int = 32, lr: float = 2e-3, seed: int = 0
+    model: ConvAutoencoder,
+    frames: np.ndarray,
+    steps: int,
+    batch_size: int = 32,
+    lr: float = 2e-3,
+    seed: int = 0,
+    weights: np.ndarray | None = None,
 ) -> list[float]:
-    """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8; returns the loss per step (tqdm progress)."""
+    """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
+    ``(N, h, w)`` at the model's input size; returns the loss per step (tqdm progress)."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
     g = torch.Generator().manual_seed(seed)
     data = torch.from_numpy(np.ascontiguousarray(frames))
+    weight_map = torch.from_numpy(np.ascontiguousarray(weights, dtype=np.float32)) if weights is not None else None
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
     model.train()
     history = []
@@ -149,7 +163,7 @@ def train_autoencoder(
         idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
-        loss = model.reconstruction_loss(data[idx])
+        loss = model.reconstruction_loss(data[idx], weight_map[idx] if weight_map is not None else None)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

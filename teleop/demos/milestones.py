@@ -1,0 +1,88 @@
+"""A task's planning episode, taken from its scripted demonstrator run from the trial's seed.
+
+The task declares it (:class:`teleop.tasks.base.PlanningEpisode`): where a trial starts (the
+demonstrator's state as a named phase begins: hovering above the button, object in grasp) and the
+subgoals it plans through (the demonstrator's frame as each named phase ends). This module runs the
+demonstrator once and keeps those moments, with the simulator's state at each, so a planner can be
+started there and judged against what the demonstrator reached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from teleop.demos.base import DONE
+from teleop.demos.registry import load
+from teleop.env import Frame, SimEnv, SimState
+from teleop.errors import TeleopError
+
+
+@dataclass
+class Milestone:
+    """One moment of the demonstration.
+
+    Attributes:
+        phase: The phase it ends (a subgoal) or begins (the start).
+        frame: What was observed then (scene image, wrist pose, object poses).
+        state: The simulation state then (see :meth:`teleop.env.SimEnv.restore`).
+        step: Control steps since the reset.
+    """
+
+    phase: str
+    frame: Frame
+    state: SimState
+    step: int
+
+
+@dataclass
+class Demonstration:
+    """A trial's planning episode: where it starts, the subgoals in order, and whether the demonstrator
+    itself succeeded from this seed."""
+
+    start: Milestone
+    subgoals: list[Milestone]
+    success: bool
+    phases: list[str]
+
+
+def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success") -> Demonstration:
+    """Run the task's demonstrator from ``seed`` (for at most ``max_steps`` control steps) and keep the
+    moments its planning episode names.
+
+    Raises:
+        TeleopError: The demonstrator never reached a phase the planning episode names.
+    """
+    plan = env.task.planning
+    demo = load(env.task.name, mode, env.config.ctrl_dt, seed=seed)
+    frame = env.reset(seed)
+    demo.reset(frame)
+    start = Milestone("reset", frame, env.snapshot(), 0) if plan.start is None else None
+    wanted = list(plan.subgoals)
+    subgoals: list[Milestone] = []
+    phases: list[str] = []
+
+    def ended(name: str, step: int) -> None:  # `frame` is the last of phase `name`
+        if start is not None and wanted and wanted[0] == name:
+            subgoals.append(Milestone(wanted.pop(0), frame, env.snapshot(), step))
+
+    for step in range(max_steps + 1):
+        phase = demo.phase if step < max_steps else DONE  # the phase the next action belongs to
+        if not phases or phase != phases[-1]:
+            if phases:
+                ended(phases[-1], step)
+            phases.append(phase)
+            if start is None and phase == plan.start:
+                start = Milestone(phase, frame, env.snapshot(), step)
+        if phase == DONE:
+            ended(DONE, step)
+            break
+        action = demo.act(frame)
+        assert action is not None  # a demonstrator whose phase is not done still acts
+        frame = env.step(action)
+    if start is None or wanted:
+        missing = [plan.start] if start is None else wanted
+        raise TeleopError(
+            f"the {env.task.name} demonstrator ({mode}, seed {seed}) never went through phase(s) {missing}; "
+            f"its phases: {', '.join(phases)}"
+        )
+    return Demonstration(start, subgoals, bool(frame.success), phases)

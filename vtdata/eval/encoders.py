@@ -1,0 +1,80 @@
+"""Can a latent cost plan at all? Whether an encoder's latent distances rank states as the task does.
+
+A planner scores candidates by the L2 distance of their last imagined vision latent to the goal's. That
+can only work if, among the states of a scene, latent distance to a goal grows with the distance of the
+task objects (and the wrist) from where the goal shows them. Measured on recorded frames: per episode,
+the goal is its last frame (or a phase boundary); over the episode's frames, the Spearman rank
+correlation between the latent distance to the goal and the privileged distance to it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
+from vtdata.learning.cache import cache_info, find_cache
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman rank correlation of two samples (average ranks for ties); nan when one is constant."""
+    ra, rb = _ranks(a), _ranks(b)
+    if ra.std() == 0 or rb.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(len(x))
+    ranks[order] = np.arange(len(x))
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    sums = np.bincount(inverse, weights=ranks)
+    return (sums / counts)[inverse]
+
+
+def latent_ranking(root: Path, stride: int = 3) -> dict:
+    """Per episode of the dataset's current cache, the rank correlation between each frame's vision
+    latent distance to the episode's last frame and (a) the objects' distance to where they end,
+    (b) that plus the wrist's. Returns the means over episodes (and the per-episode values)."""
+    ds = VtDataset(root)
+    folder = find_cache(root)
+    vision = np.load(folder / "vision.npy", mmap_mode="r")
+    ends = np.load(folder / "episode_ends.npy")
+    cols = ds.read_columns(["episode_index", "frame_index", schema.ENV_KEY, schema.STATE_KEY])
+    order = np.lexsort((np.asarray(cols["frame_index"]), np.asarray(cols["episode_index"])))
+    env = np.stack(list(cols[schema.ENV_KEY]))[order].astype(np.float64)
+    wrist = np.stack(list(cols[schema.STATE_KEY]))[order][:, :3].astype(np.float64)
+    objects = env.reshape(len(env), -1, 7)[..., :3]
+    rows = []
+    start = 0
+    for end in ends:
+        idx = np.arange(start, int(end), stride)
+        goal = int(end) - 1
+        start = int(end)
+        if len(idx) < 5:
+            continue
+        lat = np.linalg.norm(
+            (np.asarray(vision[idx], np.float32) - np.asarray(vision[goal], np.float32)).reshape(len(idx), -1), axis=1
+        )
+        obj = np.linalg.norm(objects[idx] - objects[goal], axis=2).sum(1)
+        both = obj + np.linalg.norm(wrist[idx] - wrist[goal], axis=1)
+        moved = float(obj.max())
+        rows.append(
+            {"objects": spearman(lat, obj) if moved > 0.01 else float("nan"), "objects_and_wrist": spearman(lat, both)}
+        )
+
+    def mean(key: str) -> float:
+        values = [r[key] for r in rows if np.isfinite(r[key])]
+        return float(np.mean(values)) if values else float("nan")
+
+    return {
+        "encoder": cache_info(root)["identities"]["scene"],
+        "episodes": len(rows),
+        "episodes_with_moving_objects": sum(np.isfinite(r["objects"]) for r in rows),
+        "spearman_objects": mean("objects"),
+        "spearman_objects_and_wrist": mean("objects_and_wrist"),
+        "per_episode": rows,
+    }

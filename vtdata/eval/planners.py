@@ -1,0 +1,243 @@
+"""What plans towards a goal in ``vtdata eval-plan``: a world model, and the references it is calibrated
+against.
+
+- :class:`WorldModelPlanner`: CEM in a trained world model's imagination (VT-WM, V-WM).
+- :class:`OraclePlanner`: the same CEM with the true simulator as its model: every candidate is run
+  from the current state (restored per candidate) and scored with the same latent cost through the
+  same encoder, or with the privileged state distance (``cost="privileged"``). An upper bound: if it
+  fails, the protocol or the cost is wrong, not the model.
+- :class:`CopyLastPlanner`: a "model" that imagines the last frame forever (every candidate costs the
+  same), and :class:`RandomPlanner`: plans drawn at random. Floors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from teleop.camera import SceneCamera
+from teleop.env import EnvConfig, Frame, SimEnv, SimState
+from teleop.names import PALM_SITE
+from teleop.rollout import BatchRollout
+from teleop.scene import SCENE_CAMERA
+from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost
+from vtwm.encoders.base import FrameEncoder
+from vtwm.model import WorldModel
+
+Cost = Callable[[torch.Tensor], torch.Tensor]
+REFERENCES = ("oracle", "copy-last", "random")  # --checkpoint names that are not checkpoint files
+COSTS = ("latent", "privileged")
+WRIST_REACHED = 0.03  # a subgoal is reached with the wrist this close to the demonstrator's [m]
+OBJECT_REACHED = 0.02  # and every object this close to where it was then [m]
+
+
+@dataclass
+class Goal:
+    """A (sub)goal: the goal image's vision latent, and the privileged state it shows.
+
+    Attributes:
+        latent: Vision latent ``(Sv, Dv)`` of the goal image.
+        wrist_pos: Wrist position then [m] ``(3,)``.
+        objects: Object positions then [m] ``(O, 3)``.
+    """
+
+    latent: torch.Tensor
+    wrist_pos: np.ndarray
+    objects: np.ndarray
+
+    @classmethod
+    def of_frame(cls, latent: torch.Tensor, frame: Frame) -> Goal:
+        return cls(latent, frame.wrist_pos.astype(np.float64).copy(), object_positions(frame.env_state))
+
+
+def object_positions(env_state: np.ndarray) -> np.ndarray:
+    """``(O, 3)`` object positions out of ``observation.environment_state`` (7 numbers per object)."""
+    return np.asarray(env_state, np.float64).reshape(-1, 7)[:, :3]
+
+
+def state_distance(wrist_pos: np.ndarray, env_state: np.ndarray, goal: Goal) -> float:
+    """The privileged cost: wrist distance plus every object's distance to the goal state [m]."""
+    objects = object_positions(env_state)
+    return float(np.linalg.norm(wrist_pos - goal.wrist_pos) + np.linalg.norm(objects - goal.objects, axis=1).sum())
+
+
+def reached(frame: Frame, goal: Goal) -> bool:
+    """Whether ``frame`` is at ``goal``: the wrist within 3 cm, every object within 2 cm."""
+    objects = object_positions(frame.env_state)
+    wrist_ok = np.linalg.norm(frame.wrist_pos - goal.wrist_pos) <= WRIST_REACHED
+    return bool(wrist_ok and np.all(np.linalg.norm(objects - goal.objects, axis=1) <= OBJECT_REACHED))
+
+
+@dataclass
+class Observation:
+    """What a planner sees when it plans.
+
+    Attributes:
+        vision: Context vision latents ``(C, Sv, Dv)``.
+        tactile: Context tactile latents ``(C, St, Dt)``, or None.
+        past: The ``C - 1`` action chunks executed between the context frames ``(C-1, A, 8)``.
+        sim: The simulator's state now (only the oracle reads it).
+    """
+
+    vision: torch.Tensor
+    tactile: torch.Tensor | None
+    past: torch.Tensor
+    sim: SimState | None = None
+
+
+class Planner:
+    """Plans ``horizon`` 6 Hz steps towards a goal; subclasses say through what.
+
+    Args:
+        scale: Plan units -> dataset action chunks.
+        config: CEM settings (its horizon is the longest plan).
+        context: Context frames the planner keeps (1 for planners without a model).
+        use_tactile: The planner reads tactile latents.
+    """
+
+    name = "planner"
+
+    def __init__(self, scale: ActionScale, config: CEMConfig, context: int = 1, use_tactile: bool = False) -> None:
+        self.scale, self.config, self.context, self.use_tactile = scale, config, context, use_tactile
+
+    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int) -> CEMResult:
+        """Best plan ``(horizon, 7)`` in plan units."""
+        cfg = dataclasses.replace(self.config, horizon=horizon, seed=seed)
+        return cem(self.batched_cost(obs, goal), PLAN_DIM, cfg)
+
+    def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
+        """The cost CEM minimizes: ``(P, H, 7)`` candidates -> ``(P,)``."""
+        raise NotImplementedError
+
+    def imagine(self, obs: Observation, plan: torch.Tensor) -> torch.Tensor | None:
+        """Imagined vision latents ``(H, Sv, Dv)`` of one plan (None for planners that imagine nothing)."""
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+class WorldModelPlanner(Planner):
+    """CEM in a trained world model's imagination, scored by the latent goal cost."""
+
+    name = "world model"
+
+    def __init__(self, model: WorldModel, scale: ActionScale, config: CEMConfig, cached: bool = True) -> None:
+        super().__init__(scale, config, model.config.context, model.config.use_tactile)
+        self.model, self.cached = model, cached
+
+    def _rollout(self, obs: Observation) -> Callable[[torch.Tensor], torch.Tensor]:
+        def rollout(chunks: torch.Tensor) -> torch.Tensor:  # (P, H, A, 8) -> (P, H, Sv, Dv)
+            actions = torch.cat([obs.past[None].expand(chunks.shape[0], -1, -1, -1), chunks], dim=1)
+            return self.model.rollout(obs.vision, actions, obs.tactile, cached=self.cached)[0]
+
+        return rollout
+
+    def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
+        return latent_goal_cost(self._rollout(obs), goal.latent, self.scale)
+
+    def imagine(self, obs: Observation, plan: torch.Tensor) -> torch.Tensor:
+        return self._rollout(obs)(self.scale.to_chunks(plan)[None])[0]
+
+
+class CopyLastPlanner(Planner):
+    """A model that imagines the last context frame forever: every candidate costs the same."""
+
+    name = "copy-last"
+
+    def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
+        def rollout(chunks: torch.Tensor) -> torch.Tensor:
+            return obs.vision[-1].expand(chunks.shape[0], chunks.shape[1], -1, -1)
+
+        return latent_goal_cost(rollout, goal.latent, self.scale)
+
+    def imagine(self, obs: Observation, plan: torch.Tensor) -> torch.Tensor:
+        return obs.vision[-1].expand(plan.shape[0], -1, -1)
+
+
+class RandomPlanner(Planner):
+    """Plans drawn from CEM's initial distribution (no search)."""
+
+    name = "random"
+
+    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int) -> CEMResult:
+        g = torch.Generator().manual_seed(seed)
+        plan = (self.config.init_std * torch.randn((horizon, PLAN_DIM), generator=g)).clamp(
+            -self.config.bound, self.config.bound
+        )
+        return CEMResult(plan, math.nan)
+
+
+class OraclePlanner(Planner):
+    """CEM with the true simulator as the model.
+
+    Every iteration runs all candidates from the current state (``obs.sim``) at once through the same
+    IK controller and physics (:class:`teleop.rollout.BatchRollout`: what stepping the environment
+    would give, without sensing or rendering on the way); only what the cost reads is then computed:
+    the last frame of each candidate, rendered and encoded with ``encoder`` (the encoder the world
+    models are judged with) for the latent cost, or the wrist and object positions for the
+    privileged cost.
+
+    Args:
+        task: Task registry name.
+        env_config: The recording's simulation settings (camera included).
+        encoder: The scene encoder of the latent cost.
+        threads: Physics threads.
+    """
+
+    name = "oracle"
+
+    def __init__(
+        self,
+        task: str,
+        env_config: EnvConfig,
+        encoder: FrameEncoder,
+        scale: ActionScale,
+        config: CEMConfig,
+        cost: str = "latent",
+        threads: int = 1,
+    ) -> None:
+        super().__init__(scale, config)
+        if cost not in COSTS:
+            raise ValueError(f"Unknown cost {cost!r}. Valid: {', '.join(COSTS)}")
+        self.cost_kind = cost
+        self.encoder = encoder
+        self.env = SimEnv(task, dataclasses.replace(env_config, render_camera=False, render_tactile=False))
+        self.camera = SceneCamera(self.env.model, SCENE_CAMERA, env_config.camera_height, env_config.camera_width)
+        self.batch = BatchRollout(self.env, config.population, threads)
+        self.candidates = 0  # simulated so far (for timing)
+
+    def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
+        if obs.sim is None:
+            raise ValueError("the oracle plans from the simulator's state; the observation has none")
+        state = obs.sim
+        env = self.env
+
+        def cost(plan: torch.Tensor) -> torch.Tensor:  # (P, H, 7) -> (P,)
+            actions = self.scale.to_chunks(plan).reshape(plan.shape[0], -1, 8).numpy().astype(np.float64)
+            self.batch.run(state, actions)
+            self.candidates += len(actions)
+            finals, values = [], []
+            for p in range(len(actions)):
+                self.batch.load(p)
+                if self.cost_kind == "privileged":
+                    wrist = env.data.site_xpos[env.model.site(PALM_SITE).id]
+                    values.append(state_distance(wrist, env.task.environment_state(env.data), goal))
+                else:
+                    finals.append(self.camera.render(env.data, env.task.decorate_scene))
+            if self.cost_kind == "privileged":
+                return torch.tensor(values)
+            with torch.no_grad():
+                latents = self.encoder.encode(torch.from_numpy(np.stack(finals)))  # (P, Sv, Dv)
+            return (latents - goal.latent).flatten(1).norm(dim=1)
+
+        return cost
+
+    def close(self) -> None:
+        self.camera.close()
+        self.env.close()
