@@ -113,3 +113,19 @@ def test_bad_planner_settings_name_what_is_valid():
         CEMConfig(horizon=0)
     with pytest.raises(CEMError, match=r"\(36,\)"):
         cem(lambda x: x.sum(), 2, CEMConfig())
+
+
+def test_a_hand_command_the_data_never_change_is_held_by_plans():
+    chunks = np.zeros((40, 5, 8), np.float32)
+    chunks[..., :3] = np.random.default_rng(0).normal(0, 0.002, (40, 5, 3))
+    chunks[..., 3] = 1.0
+    chunks[..., 7] = 0.35  # push: the hook pose never changes
+    scale = ActionScale.from_chunks(chunks)
+    assert scale.hand == pytest.approx(0.35)
+    plan = torch.zeros(3, 7)
+    plan[:, 6] = torch.tensor([-1.0, 0.0, 1.0])
+    assert torch.allclose(scale.to_chunks(plan)[..., 7], torch.tensor(0.35))
+    assert ActionScale.from_dict(scale.to_dict()).hand == pytest.approx(0.35)
+    chunks[::2, :, 7] = 1.0  # a grasping task: the plan decides
+    free = ActionScale.from_chunks(chunks)
+    assert free.hand is None and torch.allclose(free.to_chunks(plan)[:, 0, 7], torch.tensor([0.0, 0.5, 1.0]))

@@ -78,6 +78,7 @@ def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
                 schema.ENV_KEY: np.zeros(1, np.float32),
                 schema.ACTION_KEY: np.zeros(8, np.float32),
                 schema.SUCCESS_KEY: np.array([False]),
+                schema.PHASE_KEY: "approach",
                 "task": "test",
             }
             for finger in ("thumb", "index", "middle", "ring"):

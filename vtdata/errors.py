@@ -21,3 +21,7 @@ class NotADataset(VtdataError):
 
 class MetadataMissing(VtdataError):
     """A LeRobot dataset without vtdata's recording metadata; the message says how to restore it."""
+
+
+class DiskFull(VtdataError):
+    """The device filled up while writing; the message says how much space was left and where."""

@@ -111,11 +111,14 @@ class ActionScale:
         translation: Std of the wrist translation per 6 Hz step, per axis [m] ``(3,)``.
         rotation: Std of the wrist rotation per 6 Hz step, per axis (rotation vector) [rad] ``(3,)``.
         chunk: 30 Hz actions per 6 Hz step.
+        hand: The hand command the data always hold (a task that never opens or closes the hand), which
+            plans then keep too; None: the plan's hand entry sets it.
     """
 
     translation: np.ndarray
     rotation: np.ndarray
     chunk: int = 5
+    hand: float | None = None
 
     @classmethod
     def from_chunks(cls, chunks: np.ndarray, floor: float = 1e-3) -> ActionScale:
@@ -124,24 +127,30 @@ class ActionScale:
             raise CEMError(f"action chunks must be (N, chunk, 8), got {tuple(chunks.shape)}")
         step_pos = chunks[..., :3].sum(1)  # (N, 3) translation per 6 Hz step
         step_rot = quat_to_rotvec(torch.from_numpy(chunks[..., 3:7].astype(np.float32))).sum(1).numpy()
+        hand = chunks[..., 7]
         return cls(
             np.maximum(step_pos.std(0), floor).astype(np.float32),
             np.maximum(step_rot.std(0), floor).astype(np.float32),
             chunks.shape[1],
+            float(hand.mean()) if hand.std() < 0.01 else None,
         )
 
     def to_dict(self) -> dict:
-        return {"translation": self.translation.tolist(), "rotation": self.rotation.tolist(), "chunk": self.chunk}
+        return {"translation": self.translation.tolist(), "rotation": self.rotation.tolist(), "chunk": self.chunk, "hand": self.hand}  # fmt: skip
 
     @classmethod
     def from_dict(cls, values: dict) -> ActionScale:
         return cls(
-            np.asarray(values["translation"], np.float32), np.asarray(values["rotation"], np.float32), values["chunk"]
+            np.asarray(values["translation"], np.float32),
+            np.asarray(values["rotation"], np.float32),
+            values["chunk"],
+            values.get("hand"),
         )
 
     def to_chunks(self, plan: torch.Tensor) -> torch.Tensor:
         """``(..., 7)`` plan actions -> ``(..., chunk, 8)`` dataset actions: the step's motion spread evenly
-        over its 30 Hz actions; hand ``0.5 + 0.5 u`` clipped to [0, 1] (u = 1 closed, -1 open)."""
+        over its 30 Hz actions; hand ``0.5 + 0.5 u`` clipped to [0, 1] (u = 1 closed, -1 open), or the
+        data's constant hand command."""
         if plan.shape[-1] != PLAN_DIM:
             raise CEMError(
                 f"plan actions have {PLAN_DIM} entries [x, y, z, roll, pitch, yaw, hand], got {plan.shape[-1]}"
@@ -150,7 +159,11 @@ class ActionScale:
         r = torch.as_tensor(self.rotation, dtype=plan.dtype)
         dpos = plan[..., :3] * t / self.chunk
         dquat = rotvec_to_quat(plan[..., 3:6] * r / self.chunk)
-        hand = (0.5 + 0.5 * plan[..., 6:7]).clamp(0.0, 1.0)
+        hand = (
+            (0.5 + 0.5 * plan[..., 6:7]).clamp(0.0, 1.0)
+            if self.hand is None
+            else torch.full_like(plan[..., 6:7], self.hand)
+        )
         one = torch.cat([dpos, dquat, hand], dim=-1)  # (..., 8)
         return one.unsqueeze(-2).expand(*one.shape[:-1], self.chunk, 8)
 

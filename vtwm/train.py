@@ -339,6 +339,16 @@ class Trainer:
         self.opt.load_state_dict(ckpt["optimizer"])
         self.step = int(ckpt["step"])
 
+    def initialize_from(self, path: Path) -> None:
+        """Start from another run's trained weights and input statistics (fresh optimizer and schedule)."""
+        ckpt = load_checkpoint(path, self.device)
+        if ckpt["model_config"] != asdict(self.mcfg):
+            raise ConfigError(f"{path} was trained with another model config: {ckpt['model_config']}")
+        if ckpt["encoder_identity"] != self.data.identity:
+            raise ConfigError(f"{path} was trained on latents of other encoders ({ckpt['encoder_identity']!r})")
+        self.model.load_state_dict(ckpt["model"])
+        self.meta["initialized_from"] = str(path)
+
     def fit(self, progress: bool = True, stop_at: int | None = None) -> list[dict[str, float]]:
         """Train up to ``config.steps`` (or pause at ``stop_at``, checkpointed), logging to ``log.jsonl``.
 

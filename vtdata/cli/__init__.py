@@ -23,11 +23,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "convert": ("convert", "convert raw MCAP logs into a LeRobot dataset"),
     "import-rig": ("import_rig", "import real-rig ROS 2 MCAP recordings"),
     "upgrade": ("upgrade", "rewrite a dataset of an earlier vtdata into the current layout"),
+    "repair": ("repair", "undo an interrupted episode save and check the dataset"),
     "train-encoder": ("train_encoder", "train the offline encoders"),
     "encode": ("encode", "encode a dataset into a latent cache"),
     "train-wm": ("train_wm", "train the world model"),
     "eval-plan": ("eval_plan", "plan with world models in the simulator and report success rates"),
     "eval-rollouts": ("eval_rollouts", "score imagined rollouts: object permanence and causal compliance"),
+    "study": ("study", "run the CPU-scale planning study end to end (resumable)"),
 }
 
 

@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             saved = run_session(env, device, recorder, config.seed, config.max_seconds, realtime=False)
     finally:
+        recorder.close()
         device.close()
         env.close()
     print(f"Saved {len(saved)} episode(s) into {config.out}")

@@ -274,6 +274,7 @@ def record(
             bar.update(1)
     finally:
         bar.close()
+        recorder.close()
         env.close()
         if viewer is not None:
             viewer.close()

@@ -15,6 +15,7 @@ per-frame columns. There is no sidecar to keep in step.
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import shutil
 import signal
@@ -24,11 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from vtdata.dataset import schema
+from vtdata.dataset import journal, schema
 from vtdata.dataset.codecs import video_encoder
+from vtdata.dataset.lock import FolderLock
 from vtdata.dataset.reader import EpisodeRecord, VtDataset, is_dataset
 from vtdata.dataset.spec import RecordingSpec
-from vtdata.errors import DatasetExists, SchemaMismatch, VtdataError
+from vtdata.errors import DatasetExists, DiskFull, SchemaMismatch, VtdataError
 
 logger = logging.getLogger(__name__)
 
@@ -58,12 +60,13 @@ def deferred_signals() -> Iterator[None]:
 
 
 def repair(root: Path) -> list[Path]:
-    """Remove what an interrupted save left behind; return the removed paths.
+    """Undo an interrupted save and remove what it left behind; return the paths removed or restored.
 
-    Keeps exactly the data and video files that LeRobot's episode metadata references.
+    Rolls back the save's journal (:mod:`vtdata.dataset.journal`), then keeps exactly the data and video
+    files that LeRobot's episode metadata references.
     """
     root = Path(root)
-    removed: list[Path] = []
+    removed: list[Path] = journal.rollback(root)
     for leftover in (root / "images",):
         if leftover.exists():
             shutil.rmtree(leftover)
@@ -180,6 +183,7 @@ class Recorder:
         self.features = spec.lerobot_features()
         self.repo_id = f"vtdata/{self.root.name or 'dataset'}"
         check_output(self.root, exist)
+        self.lock: FolderLock | None = FolderLock(self.root)  # one writer at a time, until close()
         self._dataset: Any = None
         self._frames = 0
         self._rgb_encoder = video_encoder(spec.info.codec)
@@ -193,6 +197,11 @@ class Recorder:
             shutil.rmtree(self.root)
             has_files = False
         self.infos: list[EpisodeRecord] = []
+        if has_files and journal.pending(self.root):  # an interrupted save first, so that it loads
+            journal.rollback(self.root)
+        if has_files and is_dataset(self.root) and _empty(self.root):  # a first episode that never completed
+            shutil.rmtree(self.root)
+            has_files = False
         if has_files:
             self._check_resumable()
             repair(self.root)
@@ -248,6 +257,7 @@ class Recorder:
                 **common,
             )
             self._exists = True
+        journal.begin(self.root)  # from here until commit, a kill leaves the folder as it was
         self._frames = 0
 
     def add_frame(self, frame: dict) -> None:
@@ -277,6 +287,10 @@ class Recorder:
             self._dataset.finalize()
             self._dataset = None
             _remove_temporaries(self.root)
+            journal.rollback(self.root)
+            if _empty(self.root):  # nothing was ever saved: no dataset
+                shutil.rmtree(self.root)
+                self._exists = False
 
     def save_episode(self, seed: int, mode: str, success: bool) -> EpisodeRecord:
         """Write the current episode and make the folder a complete dataset again."""
@@ -284,21 +298,72 @@ class Recorder:
             raise VtdataError("save_episode called with no frames")
         columns = schema.episode_columns(seed, mode, success)
         with deferred_signals():
-            if self._pending:  # buffered episode: open the write session and hand LeRobot every frame
-                self.begin_episode()
-                for frame in self._pending:
-                    self._feed({**frame, **columns})
-                self._pending.clear()
-            else:  # fed frame by frame: fill in the per-episode columns now that they are known
-                buffer = self._dataset.writer.episode_buffer
-                for key, value in columns.items():
-                    buffer[key] = [value] * len(buffer[key])
-            info = EpisodeRecord(self.num_episodes, int(seed), self.spec.info.task, mode, bool(success), self._frames)
             try:
-                self._dataset.save_episode()
-            finally:
-                self._dataset.finalize()
-                self._dataset = None
+                if self._pending:  # buffered episode: open the write session and hand LeRobot every frame
+                    self.begin_episode()
+                    for frame in self._pending:
+                        self._feed({**frame, **columns})
+                    self._pending.clear()
+                else:  # fed frame by frame: fill in the per-episode columns now that they are known
+                    buffer = self._dataset.writer.episode_buffer
+                    for key, value in columns.items():
+                        buffer[key] = [value] * len(buffer[key])
+                info = EpisodeRecord(
+                    self.num_episodes, int(seed), self.spec.info.task, mode, bool(success), self._frames
+                )
+                try:
+                    self._dataset.save_episode()
+                finally:
+                    self._dataset.finalize()
+                    self._dataset = None
+            except BaseException as exc:  # (a full disk, say): the folder goes back to before the episode
+                self._undo()
+                if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+                    raise DiskFull(f"no space left on the device of {self.root} while saving an episode "
+                                   f"({_free(self.root)} free); the dataset is as it was before it: free space "
+                                   "and run again with --resume") from None  # fmt: skip
+                raise
+            journal.commit(self.root)  # the episode is in
             self.infos.append(info)
             _remove_temporaries(self.root)
         return info
+
+    def _undo(self) -> None:
+        self._pending.clear()
+        self._dataset = None
+        _remove_temporaries(self.root)
+        journal.rollback(self.root)
+        if self.root.exists() and _empty(self.root):
+            shutil.rmtree(self.root)
+            self._exists = False
+
+    def close(self) -> None:
+        """Release the folder (the lock; a write session still open is discarded)."""
+        if self._dataset is not None:
+            self.discard_episode()
+        self._pending.clear()
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _free(root: Path) -> str:
+    """Free space on ``root``'s file system, readable."""
+    path = Path(root)
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return f"{shutil.disk_usage(path).free / 1e6:.1f} MB"
+
+
+def _empty(root: Path) -> bool:
+    """Whether a dataset folder holds no episode (only what LeRobot's ``create`` writes)."""
+    try:
+        return VtDataset(root).total_episodes == 0 and not any((Path(root) / "data").glob("*/*.parquet"))
+    except VtdataError:
+        return False

@@ -72,6 +72,7 @@ class PlanEvalConfig:
         max_demo_seconds: Longest demonstration run for the goals [s].
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
+        threads: Physics threads of the oracle planner.
         cem: Planner settings.
     """
 
@@ -86,6 +87,7 @@ class PlanEvalConfig:
     cost: str = field(default="latent", metadata={"choices": COSTS})
     max_demo_seconds: float = 40.0
     exact_rollout: bool = False
+    threads: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
 
     def __post_init__(self) -> None:
@@ -255,9 +257,8 @@ def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale,
         from vtdata.learning.encoders import scene_encoder
 
         ds = VtDataset(root)
-        return OraclePlanner(
-            cfg.task, ds.env_config(), scene_encoder(ds, cache_specs(root)["vision"]), scale, cfg.cem, cfg.cost
-        )
+        encoder = scene_encoder(ds, cache_specs(root)["vision"])
+        return OraclePlanner(cfg.task, ds.env_config(), encoder, scale, cfg.cem, cfg.cost, cfg.threads)
     if cfg.cost != "latent":
         raise VtdataError(f"--cost {cfg.cost} reads the true state: only the oracle can plan with it, not {spec}")
     if spec == "copy-last":

@@ -174,30 +174,40 @@ def convert(config: ConvertConfig, progress: bool = True) -> ConvertReport:
     cannot be converted stops the run with an error naming it, leaving the episodes before it saved.
     """
     report = ConvertReport()
-    recorder = None
-    for path in tqdm(config.files, desc="convert", disable=not progress):
-        meta: dict = {}
-        messages, stopped = read_messages(path, meta)
-        if stopped:
-            report.truncated[str(path)] = stopped
-        spec, episode = log_recording(path, meta)
-        frames, gaps = episode_frames(path, messages, spec, config.fps, config.tactile_window)
-        spec = spec.with_tactile_window(config.tactile_window)
-        if gaps:
-            report.gaps[str(path)] = gaps
-            logger.warning("%s: frames left out for missing streams: %s", path, {k: len(v) for k, v in gaps.items()})
-        if not frames:
-            raise RawLogError(f"{path}: no frame has every stream; nothing to convert")
-        spec = dataclasses.replace(spec, info=dataclasses.replace(spec.info, codec=config.codec))
-        if recorder is None:
-            recorder = Recorder(config.out, spec, exist=config.exist)
-        elif problems := spec_problems(recorder.spec, spec):
-            raise RawLogError(f"{path} was recorded differently from the logs before it: " + "; ".join(problems))
-        for frame in frames:
-            recorder.add_frame(frame)
-        ends = [
-            m.data["message"] for m in messages if m.topic == TOPICS["events"] and "end success=" in m.data["message"]
-        ]
-        success = ends[-1].endswith("True") if ends else bool(frames[-1][schema.SUCCESS_KEY][0])
-        report.episodes.append(recorder.save_episode(seed=int(episode["seed"]), mode=episode["mode"], success=success))
+    recorder: Recorder | None = None
+    try:
+        for path in tqdm(config.files, desc="convert", disable=not progress):
+            meta: dict = {}
+            messages, stopped = read_messages(path, meta)
+            if stopped:
+                report.truncated[str(path)] = stopped
+            spec, episode = log_recording(path, meta)
+            frames, gaps = episode_frames(path, messages, spec, config.fps, config.tactile_window)
+            spec = spec.with_tactile_window(config.tactile_window)
+            if gaps:
+                report.gaps[str(path)] = gaps
+                logger.warning(
+                    "%s: frames left out for missing streams: %s", path, {k: len(v) for k, v in gaps.items()}
+                )
+            if not frames:
+                raise RawLogError(f"{path}: no frame has every stream; nothing to convert")
+            spec = dataclasses.replace(spec, info=dataclasses.replace(spec.info, codec=config.codec))
+            if recorder is None:
+                recorder = Recorder(config.out, spec, exist=config.exist)
+            elif problems := spec_problems(recorder.spec, spec):
+                raise RawLogError(f"{path} was recorded differently from the logs before it: " + "; ".join(problems))
+            for frame in frames:
+                recorder.add_frame(frame)
+            ends = [
+                m.data["message"]
+                for m in messages
+                if m.topic == TOPICS["events"] and "end success=" in m.data["message"]
+            ]
+            success = ends[-1].endswith("True") if ends else bool(frames[-1][schema.SUCCESS_KEY][0])
+            report.episodes.append(
+                recorder.save_episode(seed=int(episode["seed"]), mode=episode["mode"], success=success)
+            )
+    finally:
+        if recorder is not None:
+            recorder.close()
     return report

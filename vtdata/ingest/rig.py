@@ -253,17 +253,24 @@ def import_rig(
 
     if codec not in VIDEO_CODECS:
         raise RawLogError(f"Unknown codec {codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
-    recorder, infos = None, []
-    for path in files:
-        frames, gaps, scene_hw, tactile_hw = rig_frames(Path(path), mapping)
-        if gaps:
-            logger.warning("%s: frames left out for missing streams: %s", path, {k: len(v) for k, v in gaps.items()})
-        if not frames:
-            raise RawLogError(f"{path}: no frame has every stream; nothing to import")
-        if recorder is None:
-            recorder = Recorder(out, rig_spec(mapping, scene_hw, tactile_hw, codec), exist=exist)
-        for frame in frames:
-            recorder.add_frame(frame)
-        success = bool(frames[-1][schema.SUCCESS_KEY][0])
-        infos.append(recorder.save_episode(seed=0, mode="rig", success=success))
+    recorder: Recorder | None = None
+    infos: list[EpisodeRecord] = []
+    try:
+        for path in files:
+            frames, gaps, scene_hw, tactile_hw = rig_frames(Path(path), mapping)
+            if gaps:
+                logger.warning(
+                    "%s: frames left out for missing streams: %s", path, {k: len(v) for k, v in gaps.items()}
+                )
+            if not frames:
+                raise RawLogError(f"{path}: no frame has every stream; nothing to import")
+            if recorder is None:
+                recorder = Recorder(out, rig_spec(mapping, scene_hw, tactile_hw, codec), exist=exist)
+            for frame in frames:
+                recorder.add_frame(frame)
+            success = bool(frames[-1][schema.SUCCESS_KEY][0])
+            infos.append(recorder.save_episode(seed=0, mode="rig", success=success))
+    finally:
+        if recorder is not None:
+            recorder.close()
     return infos

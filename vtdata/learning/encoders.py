@@ -128,6 +128,21 @@ def object_weights(dataset: VtDataset, columns: dict, hw: tuple[int, int], weigh
     return (1.0 + weight * blobs).astype(np.float32)
 
 
+def share_encoders(source: Path, target: Path) -> list[Path]:
+    """Copy ``source``'s trained offline encoders into ``target`` (a dataset recorded later, to be seen
+    through the same encoders: a held-out task); returns the files copied (none when already there)."""
+    src, dst = VtDataset(source), VtDataset(target)
+    copied = []
+    for name in ("scene", "tactile"):
+        if not src.encoder_path(name).is_file():
+            raise VtdataError(f"{source} has no trained {name} encoder; run `vtdata train-encoder {source}` first")
+        if not dst.encoder_path(name).is_file():
+            dst.encoder_path(name).parent.mkdir(exist_ok=True)
+            shutil.copyfile(src.encoder_path(name), dst.encoder_path(name))
+            copied.append(dst.encoder_path(name))
+    return copied
+
+
 def scene_encoder(dataset: VtDataset, spec: str) -> FrameEncoder:
     """``ae`` (the dataset's trained autoencoder) or ``cosmos:SOURCE`` (folder or hub id)."""
     from vtwm.encoders import ConvAutoencoder

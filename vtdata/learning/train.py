@@ -39,6 +39,9 @@ class TrainWMConfig:
         tactile: Train on touch; --no-tactile trains the vision-only baseline (V-WM).
         finetune_tactile: Fine-tune the tactile encoder with the predictor, as the paper does with Sparsh (needs `vtdata encode DATASET --tactile-frames`).
         resume: Continue the run in out exactly where its checkpoint stopped.
+        init_from: Start a new run from this checkpoint's weights (and input statistics) instead of a random
+            initialization, with a fresh optimizer and schedule: training continued on more data (a held-out
+            task's demonstrations added). The datasets must be encoded by the same encoders.
     """
 
     dataset: list[Path] = field(default_factory=list)
@@ -47,6 +50,7 @@ class TrainWMConfig:
     tactile: bool = True
     finetune_tactile: bool = False
     resume: bool = False
+    init_from: Path | None = None
 
     def __post_init__(self) -> None:
         if not self.dataset:
@@ -60,6 +64,8 @@ class TrainWMConfig:
             raise VtdataError(
                 "--finetune-tactile and --no-tactile exclude each other: the vision-only model has no touch"
             )
+        if self.init_from is not None and self.resume:
+            raise VtdataError("--init-from starts a new run; --resume continues one: give one of them")
         if self.preset not in PRESETS:
             raise VtdataError(f"Unknown --preset {self.preset!r}. Available presets: {', '.join(sorted(PRESETS))}")
 
@@ -132,6 +138,8 @@ def train_world_model(cfg: TrainWMConfig, train: TrainConfig, progress: bool = T
     trainer = Trainer(data, model_cfg, train, cfg.out, tactile_encoders=encoders, meta=meta)
     if cfg.resume:
         trainer.load(ckpt)
+    elif cfg.init_from is not None:
+        trainer.initialize_from(Path(cfg.init_from))
     rows = trainer.fit(progress=progress)
     held_out = trainer.val_eps or trainer.train_eps
     imagination = imagination_report(trainer.model, data, held_out, seed=train.seed)

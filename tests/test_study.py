@@ -1,0 +1,35 @@
+"""The study command end to end on a toy scale, and that it resumes instead of redoing finished stages."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from vtdata.cli import main as cli_main
+
+
+@pytest.mark.slow
+def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
+    out = tmp_path / "study"
+    argv = [
+        "study", "--out", str(out), "--tasks", "press_button", "--episodes", "2", "--held-out", "push",
+        "--held-out-episodes", "1", "--encoder-steps", "10", "--objective", "objects", "--wm-steps", "6",
+        "--continue-steps", "3", "--batch-size", "2", "--val-fraction", "0.5", "--trials", "1",
+        "--population", "6", "--iterations", "1", "--horizon", "2", "--threads", "1",
+    ]  # fmt: skip
+    assert cli_main(argv) == 0
+    report = (out / "reports" / "report.md").read_text()
+    for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
+                    "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
+        assert section in report
+    plan = json.loads((out / "reports" / "plan.json").read_text())
+    assert set(plan["models"]) == {"oracle", "vt", "v", "copy-last"}
+    assert plan["models"]["oracle"]["per_trial"][0]["start"] == "press"
+    held = json.loads((out / "reports" / "held_out.json").read_text())
+    assert held["models"]["vt"]["trained_on_task"]  # training continued with the held-out demonstrations
+    stages = json.loads((out / "stages.json").read_text())
+    assert set(stages) >= {"record", "encoders", "encode", "train", "plan", "held_out", "report"}
+    # a second run finds everything done: only the report is rewritten
+    assert cli_main(argv) == 0
+    assert json.loads((out / "stages.json").read_text())["record"] == stages["record"]

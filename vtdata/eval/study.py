@@ -1,0 +1,274 @@
+"""``vtdata study``: the CPU-scale planning study, one command, resumable stage by stage.
+
+Stages, each skipped when its output is already there (so a study can span sessions and survive a
+kill between stages; a stage cut short redoes only its unfinished part):
+
+1. ``record``: scripted demonstrations (with failures) of each training task;
+2. ``encoders``: one pair of offline encoders on all of them; ``encode``: each dataset's latent cache;
+3. ``ranking``: whether the scene encoder's latent distance ranks states by object distance;
+4. ``train``: a tiny VT-WM and a tiny V-WM on all training tasks (``imagination.json`` beside each);
+5. ``rollouts``: ``eval-rollouts`` of both;
+6. ``plan``: ``eval-plan`` under the paper's protocol on every training task, for the oracle, both
+   models and the copy-last floor (one file per task and planner);
+7. ``held_out``: the held-out task recorded, training continued from both models with it added, and
+   ``eval-plan`` on it;
+8. ``report``: ``report.md`` / ``report.json`` with every table and interval.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vtdata.errors import VtdataError
+
+logger = logging.getLogger(__name__)
+
+STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
+PLANNERS = ("oracle", "vt", "v", "copy-last")
+
+
+@dataclass
+class StudyConfig:
+    """What ``vtdata study`` runs.
+
+    Attributes:
+        out: Study folder (datasets, runs, reports); every stage skips what it finds there.
+        tasks: Training tasks.
+        episodes: Recorded demonstrations per training task (with failures).
+        failure_rate: Share of those run in a failure mode.
+        held_out: The held-out task (its demonstrations are added only for the last stage).
+        held_out_episodes: Demonstrations of the held-out task added before training continues.
+        encoder_steps: Optimizer steps of each offline autoencoder.
+        objective: The scene autoencoder's objective: pixels or objects (see train-encoder).
+        wm_steps: Optimizer steps of each world model.
+        continue_steps: Further steps when training continues with the held-out task's demonstrations.
+        batch_size: World-model windows per step.
+        val_fraction: Share of episodes held out for validation.
+        trials: Planning trials per task (seeded apart from the recordings).
+        planners: oracle, vt, v, copy-last (and random) to run.
+        population: CEM candidates per iteration.
+        iterations: CEM iterations.
+        horizon: CEM horizon in 6 Hz steps.
+        threads: Physics threads of the oracle.
+        seed: Base seed of the recordings (trials start at 10000).
+    """
+
+    out: Path = Path("study")
+    tasks: list[str] = field(default_factory=lambda: ["press_button", "push", "wipe_cloth", "stack_cubes"])
+    episodes: int = 32
+    failure_rate: float = 0.25
+    held_out: str = "rack_plate"
+    held_out_episodes: int = 20
+    encoder_steps: int = 1500
+    objective: str = "objects"
+    wm_steps: int = 2000
+    continue_steps: int = 500
+    batch_size: int = 16
+    val_fraction: float = 0.15
+    trials: int = 20
+    planners: list[str] = field(default_factory=lambda: list(PLANNERS))
+    population: int = 36
+    iterations: int = 10
+    horizon: int = 12
+    threads: int = 2
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        from teleop.tasks import names
+
+        unknown = [t for t in [*self.tasks, self.held_out] if t not in names()]
+        if unknown:
+            raise VtdataError(f"Unknown task(s) {unknown}. Available tasks: {', '.join(names())}")
+        bad = [p for p in self.planners if p not in (*PLANNERS, "random")]
+        if bad:
+            raise VtdataError(f"Unknown planner(s) {bad}. Valid: {', '.join((*PLANNERS, 'random'))}")
+        if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps) < 1:
+            raise VtdataError("episodes, held_out_episodes, trials, wm_steps and encoder_steps must be >= 1")
+        self.out = Path(self.out)
+
+
+class Study:
+    """Runs the stages of one study folder (see the module docstring)."""
+
+    def __init__(self, config: StudyConfig, progress: bool = True) -> None:
+        self.cfg, self.progress = config, progress
+        self.out = config.out
+        self.timings_path = self.out / "stages.json"
+
+    # --- paths ------------------------------------------------------------------------------------
+    def data(self, task: str) -> Path:
+        return self.out / "data" / task
+
+    def run_dir(self, name: str) -> Path:
+        return self.out / "runs" / name
+
+    @property
+    def reports(self) -> Path:
+        return self.out / "reports"
+
+    # --- stages -----------------------------------------------------------------------------------
+    def run(self, stages: tuple[str, ...] = STAGES) -> Path:
+        """Run ``stages`` in order (skipping what is done); returns the report's path."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        for stage in stages:
+            t0 = time.perf_counter()
+            did = getattr(self, f"stage_{stage}")()
+            if did:
+                self._time(stage, time.perf_counter() - t0)
+        return self.reports / "report.md"
+
+    def _time(self, stage: str, seconds: float) -> None:
+        timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
+        timings[stage] = timings.get(stage, 0.0) + seconds
+        self.timings_path.write_text(json.dumps(timings, indent=2))
+
+    def _record(self, task: str, episodes: int) -> bool:
+        from vtdata.collect.record import RecordConfig, record
+        from vtdata.dataset.reader import VtDataset, is_dataset
+
+        root = self.data(task)
+        have = VtDataset(root).total_episodes if is_dataset(root) else 0
+        if have >= episodes:
+            return False
+        exist = "resume" if have else ("overwrite" if root.exists() else "error")
+        cfg = RecordConfig(task=task, episodes=episodes - have, out=root, seed=self.cfg.seed, failure_rate=self.cfg.failure_rate, exist=exist, max_seconds=40.0)  # fmt: skip
+        record(cfg, progress=self.progress)
+        return True
+
+    def stage_record(self) -> bool:
+        return any([self._record(t, self.cfg.episodes) for t in self.cfg.tasks])
+
+    def stage_encoders(self) -> bool:
+        from vtdata.dataset.reader import VtDataset
+        from vtdata.learning.encoders import EncoderTrainConfig, train_encoders
+
+        roots = [self.data(t) for t in self.cfg.tasks]
+        if all(VtDataset(r).encoder_path("scene").is_file() for r in roots):
+            return False
+        train_encoders(EncoderTrainConfig(roots, steps=self.cfg.encoder_steps, objective=self.cfg.objective))
+        return True
+
+    def _encode(self, root: Path) -> bool:
+        from vtdata.learning.cache import EncodeConfig, encode_dataset, find_cache
+
+        try:
+            find_cache(root)
+            return False
+        except VtdataError:
+            encode_dataset(EncodeConfig(root))
+            return True
+
+    def stage_encode(self) -> bool:
+        return any([self._encode(self.data(t)) for t in self.cfg.tasks])
+
+    def stage_ranking(self) -> bool:
+        from vtdata.eval.encoders import latent_ranking
+
+        path = self.reports / "ranking.json"
+        if path.is_file():
+            return False
+        self.reports.mkdir(parents=True, exist_ok=True)
+        ranking = {t: latent_ranking(self.data(t)) for t in self.cfg.tasks}
+        path.write_text(json.dumps(ranking, indent=2, default=float))
+        return True
+
+    def _train(self, name: str, datasets: list[Path], tactile: bool, steps: int, init_from: Path | None = None) -> bool:
+        from vtdata.learning.train import TrainWMConfig, train_world_model
+        from vtwm.checkpoint import load_checkpoint
+        from vtwm.train import TrainConfig
+
+        out = self.run_dir(name)
+        ckpt = out / "ckpt.pt"
+        resume = ckpt.is_file()
+        if resume and int(load_checkpoint(ckpt)["step"]) >= steps and (out / "imagination.json").is_file():
+            return False
+        if not resume and out.exists():
+            shutil.rmtree(out)  # a run that never reached its first checkpoint
+        train = TrainConfig(
+            steps=steps, batch_size=self.cfg.batch_size, val_fraction=self.cfg.val_fraction, save_every=100
+        )
+        cfg = TrainWMConfig(
+            dataset=datasets, out=out, tactile=tactile, resume=resume, init_from=None if resume else init_from
+        )
+        train_world_model(cfg, train, progress=self.progress)
+        return True
+
+    def stage_train(self) -> bool:
+        roots = [self.data(t) for t in self.cfg.tasks]
+        did = [self._train(n, roots, n == "vt", self.cfg.wm_steps) for n in ("vt", "v") if n in self.cfg.planners]
+        return any(did)
+
+    def stage_rollouts(self) -> bool:
+        from vtdata.eval.report import model_names
+        from vtdata.eval.rollouts import RolloutEvalConfig, evaluate_rollouts
+
+        path = self.reports / "rollouts.json"
+        ckpts = [self.run_dir(n) / "ckpt.pt" for n in ("vt", "v") if n in self.cfg.planners]
+        if path.is_file() or not ckpts:
+            return False
+        report = evaluate_rollouts(ckpts, model_names(ckpts), None, RolloutEvalConfig())
+        path.write_text(json.dumps(report, indent=2, default=float))
+        return True
+
+    def _plan(self, task: str, planner: str, run_suffix: str = "") -> bool:
+        from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+        from vtwm.cem import CEMConfig
+
+        path = self.reports / "plan" / task / f"{planner}.json"
+        if path.is_file():
+            return False
+        cem = CEMConfig(population=self.cfg.population, iterations=self.cfg.iterations, horizon=self.cfg.horizon)
+        cfg = PlanEvalConfig(task=task, trials=self.cfg.trials, protocol="paper", cem=cem, threads=self.cfg.threads)
+        roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
+        spec = (
+            planner
+            if planner in ("oracle", "copy-last", "random")
+            else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
+        )
+        result = evaluate_plans(
+            spec, cfg, roots if planner in ("oracle", "copy-last", "random") else None, self.progress
+        )
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(result, indent=2, default=_plain))
+        return True
+
+    def stage_plan(self) -> bool:
+        return any([self._plan(t, p) for t in self.cfg.tasks for p in self.cfg.planners])
+
+    def stage_held_out(self) -> bool:
+        from vtdata.learning.encoders import share_encoders
+
+        task = self.cfg.held_out
+        did = self._record(task, self.cfg.held_out_episodes)
+        share_encoders(self.data(self.cfg.tasks[0]), self.data(task))
+        did = self._encode(self.data(task)) or did
+        roots = [self.data(t) for t in [*self.cfg.tasks, task]]
+        steps = self.cfg.continue_steps
+        for name in ("vt", "v"):
+            if name in self.cfg.planners:
+                base = self.run_dir(name) / "ckpt.pt"
+                did = self._train(f"{name}+{task}", roots, name == "vt", steps, init_from=base) or did
+        for planner in self.cfg.planners:
+            did = self._plan(task, planner, f"+{task}") or did
+        return did
+
+    def stage_report(self) -> bool:
+        from vtdata.eval.study_report import write_study_report
+
+        write_study_report(self)
+        return True
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)

@@ -1,0 +1,118 @@
+"""The study's report: every table and interval of :mod:`vtdata.eval.study`, in one Markdown file."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from vtdata.eval.report import markdown_table, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
+
+if TYPE_CHECKING:
+    from vtdata.eval.study import Study
+
+
+def _load(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _data_table(study: Study) -> str:
+    from vtdata.dataset.check import summarize
+    from vtdata.dataset.reader import is_dataset
+
+    rows = []
+    for task in [*study.cfg.tasks, study.cfg.held_out]:
+        root = study.data(task)
+        if not is_dataset(root):
+            continue
+        s = summarize(root)
+        modes = ", ".join(f"{m} {n} ({s['successes_per_mode'][m]} ok)" for m, n in sorted(s["modes"].items()))
+        rows.append([task, str(s["episodes"]), str(s["frames"]), f"{s['success_rate']:.2f}", modes])
+    return markdown_table(["task", "episodes", "frames", "success rate", "modes (successful)"], rows)
+
+
+def _ranking_table(ranking: dict) -> str:
+    rows = [
+        [
+            t,
+            f"{r['spearman_objects']:.3f}",
+            f"{r['spearman_objects_and_wrist']:.3f}",
+            str(r["episodes_with_moving_objects"]),
+        ]
+        for t, r in ranking.items()
+    ]
+    header = ["task", "Spearman(latent, objects)", "Spearman(latent, objects + wrist)", "episodes with moving objects"]
+    return markdown_table(header, rows)
+
+
+def _imagination_table(study: Study) -> str:
+    rows = []
+    for run in sorted((study.out / "runs").glob("*/imagination.json")):
+        report = json.loads(run.read_text())
+        for h, row in report.get("horizons", {}).items():
+            better = "yes" if row["l1"] < row["copy_last_l1"] else "no"
+            rows.append([run.parent.name, h, f"{row['l1']:.4f}", f"{row['copy_last_l1']:.4f}", better, f"{row['action_sensitivity']:.3f}"])  # fmt: skip
+    header = ["model", "horizon (6 Hz steps)", "L1", "copy-last L1", "beats copy-last", "action sensitivity"]
+    return markdown_table(header, rows)
+
+
+def _plans(study: Study, tasks: list[str]) -> dict | None:
+    reports = {}
+    for task in tasks:
+        folder = study.reports / "plan" / task
+        models = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
+        if models:
+            reports[task] = plan_report(task, study.cfg.trials, False, models)
+    if not reports:
+        return None
+    return next(iter(reports.values())) if len(reports) == 1 else tasks_plan_report(reports)
+
+
+def write_study_report(study: Study) -> Path:
+    """``reports/report.md`` (and ``report.json``, ``plan.png``) from whatever the stages have written."""
+    from vtdata.eval.rollouts import rollout_markdown
+
+    cfg = study.cfg
+    out = study.reports
+    out.mkdir(parents=True, exist_ok=True)
+    timings = _load(study.timings_path) or {}
+    cpu = platform.processor() or platform.machine()
+    text = [
+        "# The CPU-scale planning study",
+        "",
+        f"Command: `vtdata study --out {cfg.out}` (the defaults below); machine: {os.cpu_count()} cores ({cpu}), "
+        f"{platform.system()}; stage times [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in timings.items()) + ".",
+        "",
+        "Settings: " + ", ".join(f"{k}={v}" for k, v in vars(cfg).items() if k != "out") + ".",
+        "",
+        "## Data",
+        _data_table(study),
+    ]
+    ranking = _load(out / "ranking.json")
+    if ranking:
+        text += ["## Does the latent cost rank states?", "Per episode, the rank correlation between each frame's "
+                 "vision-latent distance to the episode's last frame and the task objects' (and wrist's) distance to "
+                 "where they end, averaged over episodes (1: the latent cost orders states exactly as the task does).",
+                 "", _ranking_table(ranking)]  # fmt: skip
+    text += ["## Imagination against copy-last", "On validation episodes (context 1): L1 of the imagined vision latents, "
+             "the copy-last baseline's, and how much shuffling the actions across samples moves the imagination "
+             "(relative to the true change).", "", _imagination_table(study)]  # fmt: skip
+    rollouts = _load(out / "rollouts.json")
+    if rollouts:
+        text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]
+    report: dict = {"config": {k: str(v) for k, v in vars(cfg).items()}, "timings": timings, "ranking": ranking}
+    for title, tasks, key in (
+        ("Planning on the training tasks (paper protocol)", cfg.tasks, "plan"),
+        (f"Planning on the held-out {cfg.held_out} ({cfg.held_out_episodes} demos added, training continued)", [cfg.held_out], "held_out"),
+    ):  # fmt: skip
+        plans = _plans(study, tasks)
+        if plans is not None:
+            text += [f"## {title}", plan_markdown(plans)]
+            write_report(plans, out / f"{key}.json", plan_markdown(plans), plan_plot(plans))
+            report[key] = plans
+    path = out / "report.md"
+    path.write_text("\n".join(text) + "\n")
+    (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
+    return path
