@@ -66,7 +66,7 @@ def test_keyboard_presses_and_session_keys():
 
 
 def test_bad_devices_and_scripts_are_named():
-    with pytest.raises(DeviceError, match=r"line 2: unknown key 'P'.*\n.*line 3: time 'soon'"):
+    with pytest.raises(DeviceError, match=r"line 2: unknown key 'P'.*; line 3: time 'soon'"):
         KeyScript.parse("0.1 B\n0.2 P\nsoon W\n", "keys.txt")
     with pytest.raises(DeviceError, match=r"press\|down\|up"):
         KeyScript.parse("0.1 W sideways")

@@ -10,7 +10,6 @@ executes.
 from __future__ import annotations
 
 import pickle
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +39,7 @@ def load_weights(path: Path, what: str, device: str | torch.device = "cpu") -> d
             f"{path} is not a valid {what}: it holds objects other than tensors and plain containers, "
             f"which are refused so that opening it cannot run code ({first[:200]})"
         ) from None
-    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError, KeyError, AttributeError) as exc:
+    except Exception as exc:
         raise InvalidWeights(
             f"{path} is not a valid {what} ({type(exc).__name__}: {str(exc)[:200]}); it may be damaged or truncated"
         ) from None

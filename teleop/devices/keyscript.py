@@ -14,6 +14,7 @@ session's first reset; ``press`` is the default), blank lines and ``#`` comments
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,12 +59,12 @@ class KeyScript:
                 problems.append(f"line {number}: unknown key {key!r} (valid: {', '.join(valid_keys())})")
             elif kind not in KINDS or len(parts) > 3:
                 problems.append(f"line {number}: expected 'TIME KEY [press|down|up]', got {line!r}")
-            elif time < 0:
-                problems.append(f"line {number}: negative time {time}")
+            elif not math.isfinite(time) or time < 0:
+                problems.append(f"line {number}: time {parts[0]!r} must be a finite number >= 0 [s]")
             else:
                 events.append(KeyEvent(time, key, kind))
         if problems:
-            raise DeviceError(f"Invalid key script {source}:\n  " + "\n  ".join(problems))
+            raise DeviceError(f"Invalid key script {source}: " + "; ".join(problems))
         return cls(events)
 
     @classmethod

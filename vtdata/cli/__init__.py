@@ -12,6 +12,7 @@ import logging
 import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "record": ("record", "record scripted demonstrations into a LeRobot dataset"),
@@ -33,11 +34,18 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (``vtdata record: error: ...``; ``--help`` shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser; the flags of the command named in ``argv`` (all commands' when None) are added."""
-    parser = argparse.ArgumentParser(prog="vtdata", description="Visuo-tactile robot datasets and world models.")
+    parser = Parser(prog="vtdata", description="Visuo-tactile robot datasets and world models.")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=Parser)
     chosen = None if argv is None else next((a for a in argv if not a.startswith("-")), "")
     for name, (module, text) in COMMANDS.items():
         command = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")

@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     problems = check_dataset(args.dataset) if args.check else None
     if args.json:
         print(json.dumps({**summary, **({"problems": problems} if problems is not None else {})}))
-        return 1 if problems else 0
+        return 1 if problems or summary["problem"] else 0
     print(f"{summary['path']}  (LeRobot {summary['codebase_version']}, robot {summary['robot_type']})")
     print(
         f"episodes: {summary['episodes']}   frames: {summary['frames']}   fps: {summary['fps']}   "
@@ -44,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"(written by an earlier vtdata; `vtdata upgrade {args.dataset}` makes LeRobot's tools carry its metadata)"
         )
+    if summary["problem"] and problems is None:
+        print(f"problem: {summary['problem']}")
+        return 1
     if problems is not None:
         for problem in problems:
             print(f"problem: {problem}")

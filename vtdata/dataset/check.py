@@ -11,9 +11,24 @@ from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 
 
+def quick_problem(root: Path) -> str | None:
+    """What keeps LeRobot from loading the dataset, found without decoding anything (None: nothing)."""
+    from vtdata.dataset import journal
+
+    if journal.pending(root):
+        return f"an episode save was interrupted (its journal is still there): run `vtdata repair {root}`"
+    try:
+        _ = VtDataset(root).lerobot_meta
+    except VtdataError as exc:
+        return f"{exc}; `vtdata repair {root}` may fix it"
+    return None
+
+
 def summarize(root: Path) -> dict[str, Any]:
-    """Episodes, frames, fps, task, outcomes per demonstrator mode and features of a dataset."""
+    """Episodes, frames, fps, task, outcomes per demonstrator mode and features of a dataset (and, under
+    ``problem``, what would keep LeRobot from loading it)."""
     ds = VtDataset(root)
+    problem = quick_problem(root)
     episodes = ds.episodes()
     modes = Counter(e.mode for e in episodes)
     return {
@@ -32,6 +47,7 @@ def summarize(root: Path) -> dict[str, Any]:
         "modes": dict(modes),
         "successes_per_mode": {m: sum(e.success for e in episodes if e.mode == m) for m in modes},
         "features": {k: {"dtype": v["dtype"], "shape": list(v["shape"])} for k, v in ds.features.items()},
+        "problem": problem,
     }
 
 

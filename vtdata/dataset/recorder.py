@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import logging
+import os
 import shutil
 import signal
 from collections.abc import Iterator
@@ -127,6 +128,21 @@ def check_output(root: Path, exist: str) -> None:
         )
     if exist == "resume" and not has_files:
         raise VtdataError(f"--resume given but {root} holds no dataset; drop --resume to create one")
+    _check_writable(root)
+
+
+def _check_writable(root: Path) -> None:
+    """Fail now, not after simulating an episode, when ``root`` cannot be created or written."""
+    import tempfile
+
+    base = root
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    try:
+        probe = tempfile.mkdtemp(prefix=".vtdata-probe-", dir=base if base.is_dir() else base.parent)
+        os.rmdir(probe)
+    except OSError as exc:
+        raise VtdataError(f"cannot write {root}: {base} is not writable ({exc.strerror or exc})") from None
 
 
 def spec_problems(have: RecordingSpec, want: RecordingSpec) -> list[str]:

@@ -28,6 +28,7 @@ from vtdata.errors import VtdataError
 from vtdata.eval.observe import checkpoint_datasets
 from vtdata.learning.cache import cache_rows
 from vtwm.data import LatentEpisodes
+from vtwm.diagnostics import imagination_report, report_lines
 from vtwm.encoders.base import FrameDecoder
 from vtwm.metrics import LinearProbe, normalized_frechet, paired_t_test
 from vtwm.model import WorldModel
@@ -277,7 +278,10 @@ def _dataset_report(
         "config": cfg.__dict__,
         "tracker": cfg.tracker,
         "probe_error_px": float(np.linalg.norm(probe_err.reshape(len(probe_rows), -1, 2), axis=-1).mean()),
-        "models": {n: {"checkpoint": str(c)} for n, c in zip(names, checkpoints, strict=True)},
+        "models": {
+            n: {"checkpoint": str(c), "imagination": imagination_report(m, data, phase0, seed=0)}
+            for n, c, (m, _) in zip(names, checkpoints, loaded, strict=True)
+        },
         "samples": per_model,
     }
     for metric in METRICS:
@@ -313,4 +317,6 @@ def rollout_markdown(report: dict) -> str:
                 f"t = {t['t']:.2f}, p = {t['p']:.3g}\n"
             )
         text += f"\nProbe error on {task}'s held-out real latents: {one['probe_error_px']:.1f} px\n"
+        for name, model in one["models"].items():
+            text += "\n" + "\n".join(report_lines(model.get("imagination", {}), f"{task}, {name}")) + "\n"
     return text

@@ -69,6 +69,20 @@ class ConvertReport:
     truncated: dict[str, str] = field(default_factory=dict)
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def check_log(path: Path) -> None:
+    """Raise naming ``path`` unless it is a readable file that starts like an MCAP log."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise RawLogError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    if head != MCAP_MAGIC:
+        raise RawLogError(f"{path} is not an MCAP file (it does not start with the MCAP magic bytes)")
+
+
 def log_recording(path: Path, meta: Mapping[str, dict[str, str]]) -> tuple[RecordingSpec, dict[str, str]]:
     """The recording spec and episode record (task, mode, seed) in a raw log's metadata."""
     if MCAP_RECORDING not in meta or MCAP_EPISODE not in meta:
@@ -128,14 +142,12 @@ def episode_frames(
         picked = align(clock, [phase_stream], lead=lead).index["phase"]
         phases = [topics[TOPICS["phase"]][i].data["text"] if i >= 0 else "unknown" for i in picked]
     shape = tuple(spec.features[schema.SCENE_KEY]["shape"])
-    frames = []
-    for k in np.flatnonzero(result.valid()):
+
+    def build(k: int) -> dict:  # the dataset frame of clock tick k
         pick = {key: topics[topic][result.index[key][k]].data for key, topic in needed.items()}
         scene = decode_image(pick["scene"])
         if scene.shape != shape:
-            raise RawLogError(
-                f"{path}: {TOPICS['scene']} at {clock[k]:.3f} s is {scene.shape}, the features say {shape}"
-            )
+            raise RawLogError(f"{TOPICS['scene']} at {clock[k]:.3f} s is {scene.shape}, the features say {shape}")
         pose = pick["wrist"]["pose"]
         p, q = pose["position"], pose["orientation"]
         joints = np.asarray(pick["joints"]["position"])
@@ -145,25 +157,34 @@ def episode_frames(
             for lag in range(1, window):
                 earlier = topics[needed[f"image:{f}"]][result.index[f"image:{f}:prev{lag}"][k]]
                 tactile[schema.tactile_key(f, lag)] = decode_image(earlier.data)
-        frames.append(
-            schema.build_frame(
-                scene=scene,
-                tactile=tactile,
-                state=schema.state_vector(
-                    np.array([p["x"], p["y"], p["z"]]),
-                    np.array([q["w"], q["x"], q["y"], q["z"]]),
-                    float(pick["hand"]["value"][0]),
-                    joints[:7],
-                    joints[7:],
-                ),
-                tactile_force=np.concatenate([pick[f"wrench:{f}"]["value"] for f in fingers]),
-                env_state=np.asarray(pick["objects"]["value"]),
-                action=np.asarray(pick["action"]["value"]),
-                success=pick["success"]["value"][0] > 0.5,
-                instruction=spec.info.instruction,
-                phase=phases[k] if phases is not None else "unknown",
-            )
+        return schema.build_frame(
+            scene=scene,
+            tactile=tactile,
+            state=schema.state_vector(
+                np.array([p["x"], p["y"], p["z"]]),
+                np.array([q["w"], q["x"], q["y"], q["z"]]),
+                float(pick["hand"]["value"][0]),
+                joints[:7],
+                joints[7:],
+            ),
+            tactile_force=np.concatenate([pick[f"wrench:{f}"]["value"] for f in fingers]),
+            env_state=np.asarray(pick["objects"]["value"]),
+            action=np.asarray(pick["action"]["value"]),
+            success=pick["success"]["value"][0] > 0.5,
+            instruction=spec.info.instruction,
+            phase=phases[k] if phases is not None else "unknown",
         )
+
+    frames = []
+    for k in np.flatnonzero(result.valid()):
+        try:
+            frames.append(build(int(k)))
+        except (RawLogError, KeyError, IndexError, TypeError, ValueError) as exc:
+            raise RawLogError(
+                f"{path}: {exc}"
+                if isinstance(exc, RawLogError)
+                else f"{path}: the messages at {clock[k]:.3f} s are damaged ({type(exc).__name__}: {exc})"
+            ) from None
     return frames, result.gaps()
 
 
@@ -174,6 +195,8 @@ def convert(config: ConvertConfig, progress: bool = True) -> ConvertReport:
     cannot be converted stops the run with an error naming it, leaving the episodes before it saved.
     """
     report = ConvertReport()
+    for path in config.files:  # every file checked before the first is converted
+        check_log(path)
     recorder: Recorder | None = None
     try:
         for path in tqdm(config.files, desc="convert", disable=not progress):
