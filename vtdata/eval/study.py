@@ -32,6 +32,7 @@ logger = logging.getLogger(__name__)
 
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
+COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
 
 
 @dataclass
@@ -240,7 +241,8 @@ class Study:
         return True
 
     def stage_plan(self) -> bool:
-        return any([self._plan(t, p) for t in self.cfg.tasks for p in self.cfg.planners])
+        # the quick planners first, the oracle (minutes per plan) last: an interrupted study keeps the most
+        return any([self._plan(t, p) for p in sorted(self.cfg.planners, key=COST_ORDER.index) for t in self.cfg.tasks])
 
     def stage_held_out(self) -> bool:
         from vtdata.learning.encoders import share_encoders
@@ -255,7 +257,7 @@ class Study:
             if name in self.cfg.planners:
                 base = self.run_dir(name) / "ckpt.pt"
                 did = self._train(f"{name}+{task}", roots, name == "vt", steps, init_from=base) or did
-        for planner in self.cfg.planners:
+        for planner in sorted(self.cfg.planners, key=COST_ORDER.index):
             did = self._plan(task, planner, f"+{task}") or did
         return did
 
