@@ -27,3 +27,19 @@ def test_invalid_values_are_refused_at_construction(factory, fragment):
     with pytest.raises(InvalidConfig, match=None) as info:
         factory()
     assert fragment in str(info.value)
+
+
+def test_changed_flags_reproduce_a_config_through_its_cli():
+    import argparse
+
+    from vtdata.cli import study
+    from vtdata.cli.fields import changed_flags, from_args
+    from vtdata.eval.study import StudyConfig
+
+    cfg = StudyConfig(out="s", tasks=["push", "wipe_cloth"], trials=3, failure_rate=0.5, objective="pixels")
+    flags = changed_flags(cfg, skip=("out",))
+    assert flags[:2] == ["--tasks", "push"] and "--episodes" not in flags  # defaults left out
+    parser = argparse.ArgumentParser()
+    study.add_arguments(parser)
+    assert from_args(StudyConfig, parser.parse_args(["--out", "s", *flags])) == cfg
+

@@ -97,7 +97,7 @@ def imagination_report(
 
 def report_lines(report: dict, name: str = "model") -> list[str]:
     """A short table of :func:`imagination_report` (one line per horizon)."""
-    if not report:
+    if "samples" not in report:  # an empty report, perhaps labelled with its split
         return [f"{name}: no held-out sequence long enough to score"]
     lines = [f"{name} on {report['samples']} held-out segments (context {report['context']}):"]
     for h, row in report["horizons"].items():

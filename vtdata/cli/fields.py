@@ -141,3 +141,24 @@ def from_args[T](cls: type[T], args: argparse.Namespace, **values: Any) -> T:
             if typing.get_origin(hint) is tuple or hint is tuple:
                 kwargs[name] = tuple(value)
     return cls(**kwargs)
+
+
+def changed_flags(config: Any, skip: Sequence[str] = ()) -> list[str]:
+    """The flags that reproduce ``config`` from its class's defaults (fields equal to their default left out)."""
+    out: list[str] = []
+    for f in dataclasses.fields(config):
+        if f.name in skip:
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING
+        )  # fmt: skip
+        value = getattr(config, f.name)
+        if value == default:
+            continue
+        if isinstance(value, bool):
+            out.append(flag(f.name) if value else "--no-" + f.name.replace("_", "-"))
+        elif isinstance(value, list | tuple):
+            out += [flag(f.name), *map(str, value)]
+        else:
+            out += [flag(f.name), str(value)]
+    return out

@@ -8,6 +8,7 @@ import platform
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from vtdata.cli.fields import changed_flags
 from vtdata.eval.report import markdown_table, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
 
 if TYPE_CHECKING:
@@ -79,10 +80,11 @@ def write_study_report(study: Study) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     timings = _load(study.timings_path) or {}
     cpu = platform.processor() or platform.machine()
+    command = " ".join(["vtdata study --out", str(cfg.out), *changed_flags(cfg, skip=("out",))])
     text = [
         "# The CPU-scale planning study",
         "",
-        f"Command: `vtdata study --out {cfg.out}` (the defaults below); machine: {os.cpu_count()} cores ({cpu}), "
+        f"Command: `{command}`; machine: {os.cpu_count()} cores ({cpu}), "
         f"{platform.system()}; stage times [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in timings.items()) + ".",
         "",
         "Settings: " + ", ".join(f"{k}={v}" for k, v in vars(cfg).items() if k != "out") + ".",
