@@ -18,7 +18,8 @@ def from_dict[T](cls: type[T], values: dict[str, Any]) -> T:
     dataclass does not have.
 
     Nested dataclass fields are built from nested dicts, lists become tuples where the field is a
-    tuple, strings become paths where it is a :class:`~pathlib.Path`.
+    tuple, strings become paths where it is a :class:`~pathlib.Path`. A class with a static
+    ``upgrade(values) -> values`` gets to translate what an older version of it wrote first.
 
     Args:
         cls: A dataclass type.
@@ -26,6 +27,9 @@ def from_dict[T](cls: type[T], values: dict[str, Any]) -> T:
     """
     if not isinstance(values, dict):
         raise InvalidConfig(f"{cls.__name__} needs a mapping of field values, got {type(values).__name__}")
+    upgrade = getattr(cls, "upgrade", None)
+    if callable(upgrade):  # a config that renamed or added fields reads what older versions wrote
+        values = upgrade(values)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(values) - set(fields))
     if unknown:

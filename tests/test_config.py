@@ -43,3 +43,18 @@ def test_changed_flags_reproduce_a_config_through_its_cli():
     study.add_arguments(parser)
     assert from_args(StudyConfig, parser.parse_args(["--out", "s", *flags])) == cfg
 
+
+def test_a_sensor_recorded_before_the_dome_reads_back_as_the_pad_it_was():
+    from teleop.config import to_dict
+
+    old = {
+        k: v
+        for k, v in to_dict(TactileConfig()).items()
+        if k not in ("projection", "dome_fov_deg", "elastomer", "gel_modulus")
+    }
+    cfg = from_dict(TactileConfig, old)
+    assert (cfg.projection, cfg.elastomer) == ("pad", "linear")
+    assert from_dict(TactileConfig, {"height": 60}).projection == "dome"  # a partial config takes today's defaults
+    assert from_dict(TactileConfig, to_dict(TactileConfig())) == TactileConfig()
+    with pytest.raises(InvalidConfig, match="projection must be one of dome, pad"):
+        TactileConfig(projection="fisheye")

@@ -216,7 +216,8 @@ def test_ctrl_c_keeps_finished_episodes(tmp_path):
 
 
 def test_recorded_imprint_strength_follows_the_recorded_normal_force(tmp_path):
-    """Decoded tactile video, background-subtracted, rises and falls with observation.tactile_force."""
+    """Decoded tactile video, background-subtracted, rises and falls with observation.tactile_force
+    (strength: the pixels that differ from the background by more than the noise and the codec do)."""
     out = tmp_path / "full"
     record(RecordConfig(task="push", episodes=1, out=out, seed=0, failure_rate=0.0), progress=False)
     ds = _load(out)
@@ -226,13 +227,13 @@ def test_recorded_imprint_strength_follows_the_recorded_normal_force(tmp_path):
     for i in range(ds.num_frames):
         item = ds[i]
         image = item[schema.tactile_key("middle")].numpy().transpose(1, 2, 0) * 255.0
-        strength.append(np.abs(image - background).mean())
+        strength.append(float((np.abs(image - background).max(axis=-1) > 12).sum()))
         normal.append(float(item[schema.FORCE_KEY][3 * k]))
     strength, normal = np.array(strength), np.array(normal)
     touching = normal > 0.3
     assert touching.sum() > 10 and (~touching).sum() > 10
     assert np.corrcoef(normal, strength)[0, 1] > 0.5
-    assert strength[touching].mean() > strength[~touching].mean() + 1.0
+    assert strength[touching].mean() > 20 and strength[touching].mean() > 5 * strength[~touching].mean()
 
 
 def test_tactile_size_and_rate_options(tmp_path, capsys):
@@ -254,3 +255,13 @@ def test_videos_use_the_requested_codec(dataset, tmp_path):
     record(RecordConfig(episodes=1, out=out, max_seconds=0.2, codec="libsvtav1"), progress=False)
     info = json.loads((out / "meta/info.json").read_text())
     assert info["features"][schema.SCENE_KEY]["info"]["video.codec"] == "av1"
+
+
+def test_tactile_streams_are_encoded_finer_than_the_scene(dataset):
+    from vtdata.dataset.codecs import tactile_crf
+
+    videos = sorted((dataset / "videos").rglob("*.mp4"))
+    settings = {p.parent.parent.name: p.read_bytes() for p in videos}  # x264 writes its options into the stream
+    assert b"crf=23.0" in settings[schema.SCENE_KEY]
+    for finger in ("thumb", "index", "middle", "ring"):
+        assert f"crf={tactile_crf('h264')}.0".encode() in settings[schema.tactile_key(finger)]

@@ -1,4 +1,4 @@
-"""Physical properties of the simulated tactile sensor, on a one-pad bench."""
+"""Physical properties of the simulated tactile sensor (dome optics, Winkler gel), on a one-fingertip bench."""
 
 import numpy as np
 import pytest
@@ -11,8 +11,8 @@ QUIET = TactileConfig(noise_std=0.0)
 
 
 @pytest.fixture(scope="module")
-def benches():
-    return {shape: IndenterBench(shape, QUIET) for shape in INDENTERS}
+def benches():  # a 12 mm sphere, as large as the other indenters, for the shape comparisons
+    return {shape: IndenterBench(shape, QUIET, sphere_radius=0.006) for shape in INDENTERS}
 
 
 @pytest.mark.parametrize("shape", INDENTERS)
@@ -58,21 +58,22 @@ def test_moving_the_contact_moves_the_centroid_the_same_way(benches):
 
 
 def test_flat_edge_and_corner_are_distinguishable(benches):
-    stats = {s: imprint_stats(benches[s].press(3.0, x=0.004).indentation) for s in INDENTERS}
+    stats = {s: imprint_stats(benches[s].press(1.0, x=0.004).indentation) for s in INDENTERS}
     # an edge across the finger: elongated across (major axis along the columns)
     assert stats["edge"].elongation > 1.5
     assert abs(stats["edge"].orientation - np.pi / 2) < 0.3
     # a flat face on the curved pad: a band along the finger (major axis along the rows)
     assert stats["flat"].elongation > 1.5
     assert min(stats["flat"].orientation, np.pi - stats["flat"].orientation) < 0.3
-    # sphere and corner: compact, the corner's much smaller at the same force
+    # sphere and corner: compact; at a moderate force the corner's point concentrates the pressure
     assert stats["sphere"].elongation < 1.3 and stats["corner"].elongation < 1.3
-    assert stats["corner"].area < 0.7 * stats["sphere"].area
+    sphere, corner = stats["sphere"], stats["corner"]
+    assert corner.area < sphere.area and corner.depth > 1.2 * sphere.depth
     assert stats["flat"].area > stats["sphere"].area
 
 
 def test_shear_shifts_the_imprint_in_its_direction():
-    bench = IndenterBench("sphere", QUIET)
+    bench = IndenterBench("sphere", QUIET, sphere_radius=0.006)
     m, d = bench.model, bench.data
     base = imprint_stats(bench.press(2.0, x=0.004).indentation).centroid
     # drag: the x servo target moves while pressing, friction loads the pad along +x
@@ -107,9 +108,101 @@ def test_tactile_sheet_command_writes_the_grid(tmp_path, capsys):
     assert main(["tactile-sheet", "--out", str(out), "--finger", "index", "--no-noise"]) == 0
     sheet = cv2.imread(str(out))
     cfg = TactileConfig()
-    assert sheet.shape == (22 + 4 * cfg.height, 3 * cfg.width, 3)
+    assert sheet.shape == (22 + 4 * cfg.height, 4 * cfg.width, 3)  # indenters x (0.05, 0.2, 1, 4 N)
     # the strongest sphere tile differs from the weakest one
     tile = lambda r, c: sheet[22 + r * cfg.height : 22 + (r + 1) * cfg.height - 20, c * cfg.width : (c + 1) * cfg.width]  # noqa: E731
-    assert np.abs(tile(0, 2).astype(int) - tile(0, 0)).max() > 30
+    assert np.abs(tile(0, 3).astype(int) - tile(0, 0)).max() > 30
     assert main(["tactile-sheet", "--out", str(out), "--finger", "pinky"]) == 2
     assert "Available fingers" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("finger", ["thumb", "index"])
+def test_light_touches_are_visible_above_the_noise(finger):
+    from teleop.tactile.sensitivity import detection_threshold
+
+    cfg = TactileConfig()  # the thresholds are judged against its noise (3 std)
+    assert detection_threshold("sphere", finger, cfg) <= 0.05  # the 5 mm sphere
+    assert detection_threshold("edge", finger, cfg) <= 0.1
+    assert detection_threshold("flat", finger, cfg) <= 0.1
+    # and not below what the noise hides: a far stiffer gel does not show a 5 mm sphere at 20 mN
+    stiff = TactileConfig(gel_modulus=1e8)
+    assert detection_threshold("sphere", finger, stiff, forces=[0.02]) is None
+
+
+def test_the_same_force_on_a_smaller_indenter_presses_deeper():
+    small = IndenterBench("sphere", QUIET, sphere_radius=0.0025).press(1.0, x=0.004)
+    large = IndenterBench("sphere", QUIET, sphere_radius=0.006).press(1.0, x=0.004)
+    assert small.indentation.max() > 1.2 * large.indentation.max()
+    assert imprint_stats(small.indentation).area < imprint_stats(large.indentation).area
+
+
+def test_firm_contacts_keep_their_shape(benches):
+    circle = np.pi * (min(QUIET.height, QUIET.width) / 2) ** 2
+    for force in (5.0, 10.0):
+        edge = imprint_stats(benches["edge"].press(force, x=0.004).indentation)
+        assert edge.elongation > 1.5 and abs(edge.orientation - np.pi / 2) < 0.3  # still a line across
+        for shape in ("sphere", "corner"):
+            result = benches[shape].press(force, x=0.004)
+            assert result.indentation.max() <= QUIET.gel_thickness + 1e-9
+            assert imprint_stats(result.indentation).area < 0.25 * circle  # not one blob over the image
+
+
+def test_the_dome_images_the_whole_fingertip_up_to_its_field_of_view():
+    from teleop.robot import fingertips
+    from teleop.tactile.dome import sensed, surface_map
+
+    tip = next(t for t in fingertips() if t.finger == "index")
+    dome = surface_map(tip, QUIET)
+    points = dome.points[dome.inside]
+    rng = np.random.default_rng(0)
+    # random points on the capsule surface (axis x): cylinder and caps
+    u = rng.uniform(-tip.half_length - tip.radius, tip.half_length + tip.radius, 4000)
+    phi = rng.uniform(0, 2 * np.pi, u.size)
+    cap = np.clip(np.abs(u) - tip.half_length, 0, None)
+    rad = np.sqrt(np.clip(tip.radius**2 - cap**2, 0, None))
+    surf = np.stack([u, rad * np.cos(phi), rad * np.sin(phi)], axis=1)
+    inside = sensed(surf, QUIET.dome_fov_deg)
+    assert inside.mean() > 0.7  # all but the proximal end
+    nearest = np.array([np.min(np.linalg.norm(points - p, axis=1)) for p in surf[inside][:400]])
+    assert nearest.max() < 2 * dome.scale.max()  # every sensed point is within two pixels of one imaged
+
+
+def test_contacts_outside_the_dome_are_reported_apart():
+    bench = IndenterBench("sphere", QUIET)
+    seen = bench.press(0.5, x=0.004)
+    assert seen.wrench[0] == pytest.approx(0.5, rel=0.05) and np.linalg.norm(bench.sensor.last_unsensed) < 1e-9
+    hidden = bench.press(0.5, x=-bench.half_length - 0.006)  # on the proximal cap, 147 deg from the tip axis
+    assert hidden.wrench[0] == 0 and bench.sensor.last_unsensed[2] == pytest.approx(-0.5, rel=0.05)  # world -z
+    np.testing.assert_array_equal(hidden.image, bench.sensor.background)
+
+
+def test_pixels_outside_the_image_circle_stay_dark():
+    bench = IndenterBench("flat", QUIET)
+    result = bench.press(8.0, x=0.004)
+    dome = bench.sensor.dome
+    assert dome is not None and (~dome.inside).any()
+    assert np.all(result.image[~dome.inside] == bench.sensor.background[~dome.inside])
+    assert bench.sensor.background[~dome.inside].max() < 10
+
+
+def test_the_sensor_recorded_before_the_dome_still_renders():
+    old = TactileConfig(projection="pad", elastomer="linear", noise_std=0.0)
+    bench = IndenterBench("sphere", old, sphere_radius=0.006)
+    result = bench.press(2.0, x=0.004)
+    deepest = min(2.0 / old.stiffness, old.gel_thickness)  # force / stiffness, before the gel's blur spreads it
+    assert 0.5 * deepest < result.indentation.max() <= deepest
+    assert bench.sensor.dome is None and result.image.shape == (old.height, old.width, 3)
+
+
+def test_invisible_contacts_are_counted_against_the_datasets_own_noise():
+    from teleop.tactile.sensitivity import invisible_contacts
+
+    rng = np.random.default_rng(0)
+    background = np.full((40, 50, 3), 100, np.uint8)
+    frames = np.clip(100 + rng.normal(0, 3, (60, 40, 50, 3)), 0, 255).astype(np.uint8)  # noise everywhere
+    normal = np.zeros(60)
+    normal[40:] = 0.5  # 20 contact frames; the first 10 of them show an imprint
+    frames[40:50, 10:20, 10:20] = 160
+    result = invisible_contacts({"index": frames}, {"index": normal}, {"index": background})
+    assert (result.contact_frames, result.invisible) == (20, 10) and result.fraction == 0.5
+    assert 5 < result.margin < 60  # above the noise, below the imprint

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import mujoco
 import numpy as np
 
@@ -21,12 +20,14 @@ class PadRays:
         surface: Distance from the camera to the undeformed pad surface along each ray, ``(N,)`` [m].
         shape: Coarse grid shape ``(rows, cols)``.
         pixel_size: Approximate pad length of one full-resolution pixel, (along, across) [m].
+        index: Flat index of each ray in the ``shape`` grid (``None``: every cell has its ray, in order).
     """
 
     directions: np.ndarray
     surface: np.ndarray
     shape: tuple[int, int]
     pixel_size: tuple[float, float]
+    index: np.ndarray | None = None
 
 
 def capsule_exit_distance(directions: np.ndarray, radius: float, half_length: float) -> np.ndarray:
@@ -110,25 +111,8 @@ class RayCaster:
         )
         hit = (self._geomid >= 0) & ~self.own[self._geomid]
         gaps = np.where(hit, self._dist - self.rays.surface, np.inf)
-        return gaps.reshape(self.rays.shape)
-
-
-def indentation_map(gaps: np.ndarray, depth: float, thickness: float, out_shape: tuple[int, int]) -> np.ndarray:
-    """Gel indentation at full resolution [m].
-
-    The gel conforms to the object: pressed ``depth`` deep where the object is closest, and by
-    ``depth`` minus the local extra gap elsewhere (never below 0 or beyond ``thickness``).
-
-    Args:
-        gaps: Coarse gap map from :meth:`RayCaster.gaps` [m].
-        depth: Indentation at the deepest point [m].
-        thickness: Gel thickness [m].
-        out_shape: Full image shape (rows, cols).
-    """
-    finite = np.isfinite(gaps)
-    if not finite.any() or depth <= 0:
-        return np.zeros(out_shape, dtype=np.float32)
-    g_min = gaps[finite].min()
-    rel = np.where(finite, gaps - g_min, np.inf)
-    coarse = np.clip(depth - rel, 0.0, thickness).astype(np.float32)
-    return cv2.resize(coarse, (out_shape[1], out_shape[0]), interpolation=cv2.INTER_LINEAR)
+        if self.rays.index is None:
+            return gaps.reshape(self.rays.shape)
+        grid = np.full(self.rays.shape[0] * self.rays.shape[1], np.inf)
+        grid[self.rays.index] = gaps
+        return grid.reshape(self.rays.shape)

@@ -18,14 +18,16 @@ from teleop.tactile.config import TactileConfig
 from teleop.tactile.sensor import TactileSensor
 
 INDENTERS = ("sphere", "edge", "corner", "flat")
+SPHERE_RADIUS = 0.0025  # [m]: the 5 mm sphere of the sensitivity targets
+START_GAP = 0.00002  # [m]: the indenter starts this far above the surface (a light force still arrives)
 
 
-def _indenter_geom(body: mujoco.MjsBody, shape: str) -> float:
+def _indenter_geom(body: mujoco.MjsBody, shape: str, sphere_radius: float = SPHERE_RADIUS) -> float:
     """Add the indenter geom; return the height of its lowest point below the body origin [m]."""
     box = mujoco.mjtGeom.mjGEOM_BOX
     if shape == "sphere":
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.006, 0, 0], rgba=[0.8, 0.3, 0.3, 1])
-        return 0.006
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[sphere_radius, 0, 0], rgba=[0.8, 0.3, 0.3, 1])
+        return sphere_radius
     if shape == "edge":  # a bar whose edge runs across the finger (along y)
         quat = np.zeros(4)
         mujoco.mju_axisAngle2Quat(quat, np.array([0.0, 1.0, 0.0]), np.pi / 4)
@@ -58,10 +60,17 @@ class IndenterBench:
         shape: One of :data:`INDENTERS`.
         config: Sensor parameters.
         seed: Sensor noise seed.
+        finger: Whose fingertip geometry the pad has.
+        sphere_radius: Radius of the ``sphere`` indenter [m].
     """
 
     def __init__(
-        self, shape: str = "sphere", config: TactileConfig | None = None, seed: int = 0, finger: str = "index"
+        self,
+        shape: str = "sphere",
+        config: TactileConfig | None = None,
+        seed: int = 0,
+        finger: str = "index",
+        sphere_radius: float = SPHERE_RADIUS,
     ) -> None:
         if shape not in INDENTERS:
             raise InvalidName("indenter", shape, INDENTERS)
@@ -86,7 +95,7 @@ class IndenterBench:
         probe = spec.worldbody.add_body(name="indenter", pos=[0.0, 0.0, self.radius + 0.02])
         for axis, name in (([1, 0, 0], "x"), ([0, 1, 0], "y"), ([0, 0, 1], "z")):
             probe.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=20.0)
-        lowest = _indenter_geom(probe, shape)
+        lowest = _indenter_geom(probe, shape, sphere_radius)
         probe.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.001, 0, 0], mass=0.05, contype=0, conaffinity=0)
         for name in ("x", "y"):
             spec.add_actuator(
@@ -112,9 +121,9 @@ class IndenterBench:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:2] = [x, y]
-        if force > 0:  # start with the indenter's lowest point 0.5 mm above the pad
+        if force > 0:  # start with the indenter's lowest point just above the pad
             surface = surface_height(x, y, self.radius, self.half_length)
-            d.qpos[2] = surface + 0.0005 + self._lowest - (self.radius + 0.02)
+            d.qpos[2] = surface + START_GAP + self._lowest - (self.radius + 0.02)
         d.ctrl[:] = [x, y, -force]
         mujoco.mj_forward(m, d)
         mujoco.mj_step(m, d, nstep=int(settle / m.opt.timestep))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -20,16 +22,28 @@ def led_directions(config: TactileConfig) -> np.ndarray:
     return np.stack([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.full(3, np.sin(elev))], axis=1)
 
 
+DOME_OUTSIDE = 6.0  # level of the pixels outside a dome's image circle (the dark lens barrel)
+VIGNETTE_PX = 8.0  # the fisheye's brightness falls to the barrel over this rim [px] (no hard edge for the codec)
+
+
 def background(config: TactileConfig) -> np.ndarray:
-    """The calibrated no-contact image: LED glow falling off across the flat gel, ``uint8 (H, W, 3)``."""
+    """The calibrated no-contact image: LED glow falling off across the gel, ``uint8 (H, W, 3)``;
+    a dome sensor's image circle on the dark barrel."""
     h, w = config.height, config.width
     rows, cols = np.meshgrid(np.linspace(-1, 1, h), np.linspace(-1, 1, w), indexing="ij")
+    if config.projection == "dome":  # the circle's own coordinates, so the glow fills it
+        radius = min(h, w) / 2.0
+        rows, cols = rows * (h / 2.0) / radius, cols * (w / 2.0) / radius
     image = np.broadcast_to(BASE_COLOR, (h, w, 3)).astype(np.float64)
     az = np.deg2rad(np.array(LED_AZIMUTHS_DEG))
     for k in range(3):
         led_r, led_c = 1.3 * np.cos(az[k]), 1.3 * np.sin(az[k])
         dist = np.hypot(rows - led_r, cols - led_c)
         image += 90.0 * np.exp(-dist / 0.9)[..., None] * LED_COLORS[k]
+    if config.projection == "dome":
+        rim = np.clip((1.0 - np.hypot(rows, cols)) * radius / VIGNETTE_PX, 0.0, 1.0)
+        rim = rim * rim * (3.0 - 2.0 * rim)  # smoothstep: 0 at the circle, 1 a rim's width inside
+        image = DOME_OUTSIDE + (image - DOME_OUTSIDE) * rim[..., None]
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
 
 
@@ -53,15 +67,16 @@ def shift(indentation: np.ndarray, shift_m: tuple[float, float], pixel_size: tup
     )
 
 
-def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[float, float]) -> np.ndarray:
+def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[Any, Any]) -> np.ndarray:
     """Intensity change of each pixel caused by the deformed gel, ``float32 (H, W, 3)`` [levels].
 
     The gel surface height is ``-indentation``; its normal ``(-dz/dr, -dz/dc, 1) / norm`` tilts the
     Lambertian response to each LED, and deeper indentation darkens the pad (less light reaches the
-    coated surface).
+    coated surface). ``pixel_size`` is the surface length of one pixel step (along rows, along
+    columns) [m]: two numbers, or two ``(H, W)`` maps where it varies (the dome's fisheye).
     """
-    grad_r = np.gradient(indentation, axis=0) * np.float32(-1.0 / pixel_size[0])
-    grad_c = np.gradient(indentation, axis=1) * np.float32(-1.0 / pixel_size[1])
+    grad_r = np.gradient(indentation, axis=0) * (np.float32(-1.0) / np.asarray(pixel_size[0], dtype=np.float32))
+    grad_c = np.gradient(indentation, axis=1) * (np.float32(-1.0) / np.asarray(pixel_size[1], dtype=np.float32))
     inv_norm = 1.0 / np.sqrt(grad_r * grad_r + grad_c * grad_c + np.float32(1.0))
     response = np.empty((*indentation.shape, 3), dtype=np.float32)  # (H, W, LED)
     directions = led_directions(config).astype(np.float32)
@@ -106,11 +121,22 @@ class NoiseSource:
         return self._bank[start : start + self.size]
 
 
-def compose(background_image: np.ndarray, delta: np.ndarray | None, noise: np.ndarray | None) -> np.ndarray:
-    """Background + shading + noise, quantised to ``uint8``; exactly the background with neither."""
+def compose(
+    background_image: np.ndarray,
+    delta: np.ndarray | tuple[tuple[slice, slice], np.ndarray] | None,
+    noise: np.ndarray | None,
+) -> np.ndarray:
+    """Background + shading + noise, quantised to ``uint8``; exactly the background with neither.
+
+    ``delta`` is the shading of the whole image, or ``(window, shading of that window)``.
+    """
     if delta is None and noise is None:
         return background_image.copy()
-    image = background_image.astype(np.int16) if delta is None else np.rint(background_image + delta).astype(np.int16)
+    image = background_image.astype(np.int16)
     if noise is not None:
         image += noise.reshape(image.shape)
-    return np.clip(image, 0, 255).astype(np.uint8)
+    if delta is not None:
+        box, values = delta if isinstance(delta, tuple) else ((slice(None), slice(None)), delta)
+        image[box] += np.rint(values).astype(np.int16)
+    np.clip(image, 0, 255, out=image)
+    return image.astype(np.uint8)

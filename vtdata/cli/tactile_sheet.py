@@ -8,7 +8,7 @@ from pathlib import Path
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
-        "Press a sphere, an edge, a corner and a flat face into each fingertip pad at three forces "
+        "Press a 5 mm sphere, an edge, a corner and a flat face into each fingertip at 0.05, 0.2, 1 and 4 N "
         "and save the tactile images as one PNG."
     )
     parser.add_argument("--out", type=Path, default=Path("tactile_sheet.png"), help="PNG file to write")

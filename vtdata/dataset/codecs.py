@@ -9,6 +9,17 @@ from vtdata.errors import VtdataError
 VIDEO_CODECS = ("h264", "libsvtav1")
 
 
+TACTILE_CRF = {"h264": 17, "libsvtav1": 20}  # finer than the scene's: a light touch is a faint, smooth imprint
+
+
+def tactile_crf(codec: str) -> int:
+    """CRF of the tactile streams for ``codec``. At h264's default 23, a 0.2-0.3 N push against the
+    3.5 cm fruit (an imprint 11-15 levels deep, noise-free) was lost in 6 of 32 contact frames of one
+    finger; at 17, 2 (the raw frames: 1), at 1.1 instead of 0.6 KB per 120x160 frame
+    (``bench/tactile.py`` datasets; the scene keeps 23)."""
+    return TACTILE_CRF[codec]
+
+
 def video_encoder(codec: str, crf: int | None = None) -> Any:
     """LeRobot RGB encoder settings for ``codec``.
 

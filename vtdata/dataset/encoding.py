@@ -78,18 +78,31 @@ class SequentialVideoEncoder:
             frame = (frame * 255).astype(np.uint8)
         self._frames[video_key].append(np.ascontiguousarray(frame))
 
+    def _encoder_for(self, video_key: str) -> Any:
+        """The stream's settings: tactile streams at their finer CRF (see ``codecs.tactile_crf``)."""
+        import dataclasses
+
+        from vtdata.dataset.codecs import TACTILE_CRF
+        from vtdata.dataset.schema import TACTILE_PREFIX
+
+        codec = {"libx264": "h264"}.get(self.encoder.vcodec, self.encoder.vcodec)
+        if video_key.startswith(TACTILE_PREFIX) and codec in TACTILE_CRF:
+            return dataclasses.replace(self.encoder, crf=TACTILE_CRF[codec])
+        return self.encoder
+
     def _encode(self, video_key: str) -> tuple[Path, dict | None]:
         frames = self._frames[video_key]
+        encoder = self._encoder_for(video_key)
         path = self._dirs[video_key] / f"{video_key.replace('/', '_')}_streaming.mp4"
         stats = RunningQuantileStats()
         stat_frames = set(sample_indices(len(frames)))  # the frames LeRobot samples for image stats
         with av.open(str(path), "w") as container:
             stream = container.add_stream(
-                self.encoder.vcodec,
+                encoder.vcodec,
                 self.fps,
-                options=self.encoder.get_codec_options(self.encoder_threads, as_strings=True),
+                options=encoder.get_codec_options(self.encoder_threads, as_strings=True),
             )
-            stream.pix_fmt = self.encoder.pix_fmt
+            stream.pix_fmt = encoder.pix_fmt
             stream.height, stream.width = frames[0].shape[:2]
             stream.time_base = Fraction(1, self.fps)
             for index, frame in enumerate(frames):
