@@ -305,7 +305,7 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     per_task = report["per_task"]
     assert [per_task[t]["models"]["vt"]["trained_on_task"] for t in report["task"]] == [True, True, False]
     assert per_task["press_button"]["models"]["vt"]["dataset"] == str(data["press_button"].resolve())
-    assert "| rack_plate | vt | touch |" in out.with_suffix(".md").read_text()
+    assert "| rack_plate | vt | world model, touch |" in out.with_suffix(".md").read_text()
 
     out = root / "rollouts.json"
     argv = ["eval-rollouts", "--checkpoint", str(root / "vt" / "ckpt.pt"), str(root / "v" / "ckpt.pt")]

@@ -160,3 +160,18 @@ def test_two_recordings_into_one_folder_the_second_is_refused(base, tmp_path):
     finally:
         holder.release()
     save_synthetic(root, seed=5)
+
+
+def test_a_run_folder_being_trained_is_refused_to_a_second_trainer(tmp_path, capsys):
+    from vtdata.dataset.lock import FolderLock
+
+    run = tmp_path / "run"
+    holder = FolderLock(run)  # a first train-wm, mid-training
+    try:
+        argv = ["train-wm", "--dataset", str(tmp_path / "nothing"), "--out", str(run), "--steps", "1"]
+        assert cli_main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"being written by process {__import__('os').getpid()}" in err and len(err.strip().splitlines()) == 1
+    finally:
+        holder.release()
+    assert not run.exists()  # nothing was written into it

@@ -60,14 +60,35 @@ def deferred_signals() -> Iterator[None]:
             signal.raise_signal(number)
 
 
-def repair(root: Path) -> list[Path]:
-    """Undo an interrupted save and remove what it left behind; return the paths removed or restored.
+def settle(root: Path) -> list[Path]:
+    """Settle an interrupted save: keep it when it had written everything and only its commit was left
+    (the folder checks sound, as :func:`vtdata.dataset.check.check_dataset` sees it: then every reader
+    already saw the episode, and a resume keeps it), else roll it back. Returns the paths removed or
+    restored (none when the save is kept or there was none)."""
+    from vtdata.dataset.check import check_dataset
 
-    Rolls back the save's journal (:mod:`vtdata.dataset.journal`), then keeps exactly the data and video
-    files that LeRobot's episode metadata references.
+    root = Path(root)
+    if not journal.pending(root):
+        return journal.rollback(root)  # only clears a never-completed or half-removed journal
+    try:
+        complete = check_dataset(root) == []
+    except Exception:  # a half-written folder may fail in any way: not complete
+        complete = False
+    if complete:
+        logger.info("%s: the interrupted save had written its episode whole; keeping it", root)
+        journal.commit(root)
+        return []
+    return journal.rollback(root)
+
+
+def repair(root: Path) -> list[Path]:
+    """Settle an interrupted save and remove what it left behind; return the paths removed or restored.
+
+    Settles the save's journal (:func:`settle`, :mod:`vtdata.dataset.journal`), then keeps exactly the
+    data and video files that LeRobot's episode metadata references.
     """
     root = Path(root)
-    removed: list[Path] = journal.rollback(root)
+    removed: list[Path] = settle(root)
     for leftover in (root / "images",):
         if leftover.exists():
             shutil.rmtree(leftover)
@@ -214,7 +235,7 @@ class Recorder:
             has_files = False
         self.infos: list[EpisodeRecord] = []
         if has_files and journal.pending(self.root):  # an interrupted save first, so that it loads
-            journal.rollback(self.root)
+            settle(self.root)
         if has_files and is_dataset(self.root) and _empty(self.root):  # a first episode that never completed
             shutil.rmtree(self.root)
             has_files = False

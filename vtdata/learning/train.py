@@ -115,7 +115,17 @@ def _plain(value: Any) -> Any:
 
 def train_world_model(cfg: TrainWMConfig, train: TrainConfig, progress: bool = True) -> dict[str, Any]:
     """Train (or resume) the run; returns ``{"step", "loss", "checkpoint", "trained"}`` (``trained``:
-    steps taken by this call; 0 when the run had already reached ``train.steps``)."""
+    steps taken by this call; 0 when the run had already reached ``train.steps``).
+
+    One process at a time writes a run folder: a second gets one line naming the holder
+    (:class:`vtdata.dataset.lock.FolderLock`, the datasets' lock)."""
+    from vtdata.dataset.lock import FolderLock
+
+    with FolderLock(cfg.out, "run folder"):
+        return _train(cfg, train, progress)
+
+
+def _train(cfg: TrainWMConfig, train: TrainConfig, progress: bool) -> dict[str, Any]:
     ckpt = check_run_folder(cfg)
     datasets = [d.resolve() for d in cfg.dataset]
     data = load_caches(datasets, use_tactile=cfg.tactile, tactile_frames=cfg.finetune_tactile)
