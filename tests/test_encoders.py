@@ -48,6 +48,41 @@ def test_training_lowers_the_reconstruction_error_and_changes_the_identity(tmp_p
     torch.testing.assert_close(again.encode(x), ae.encode(x))
 
 
+def _arm_and_object(n, h=24, w=32, seed=0):
+    """A big bright 'arm' placed anywhere and a small dark 'object' placed anywhere: frames and the
+    object's position (the state that matters)."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h, 0:w]
+    frames = np.zeros((n, h, w, 3), np.uint8)
+    states = rng.uniform(0.25, 0.75, (n, 2))
+    for i in range(n):
+        arm = rng.uniform(0.1, 0.9, 2) * (h, w)
+        big = np.exp(-((yy - arm[0]) ** 2 + (xx - arm[1]) ** 2) / (2 * (0.25 * h) ** 2))
+        cy, cx = states[i] * (h, w)
+        small = np.exp(-((yy - cy) ** 2 + (xx - cx) ** 2) / (2 * (0.06 * h) ** 2))
+        frames[i] = (80 + 150 * big - 70 * small)[..., None].clip(0, 255)
+    return frames, states
+
+
+def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matters():
+    """On frames it was not trained on, latent L2 ranks pairs by the small object's displacement, not by
+    the big distractor's, once trained with the distance-matching loss; plain reconstruction does not."""
+    from vtdata.eval.encoders import spearman
+
+    frames, states = _arm_and_object(512)
+    unseen, unseen_states = _arm_and_object(32, seed=1)
+    d_state = torch.pdist(torch.from_numpy(unseen_states)).numpy()
+    rank = {}
+    for name, extra in (("pixels", {}), ("metric", {"states": states, "metric_weight": 1.0})):
+        torch.manual_seed(0)
+        ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=8, levels=3), "scene")
+        history = train_autoencoder(ae, frames, steps=500, batch_size=32, lr=3e-3, **extra)
+        assert np.isfinite(history).all()
+        with torch.no_grad():
+            rank[name] = spearman(torch.pdist(ae.encode(torch.from_numpy(unseen)).flatten(1)).numpy(), d_state)
+    assert rank["metric"] > 0.5 and rank["metric"] > rank["pixels"] + 0.3, rank
+
+
 def test_bad_settings_and_missing_weights_are_clear(tmp_path):
     with pytest.raises(VtwmError, match="divisible by 2\\*\\*levels = 16"):
         ConvAEConfig(input_hw=(50, 64))

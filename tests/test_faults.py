@@ -71,6 +71,15 @@ def _loads(root: Path) -> bool:
 
 
 @pytest.fixture(scope="module")
+def forks():
+    """Children forked from one server that imported everything once (a sweep is ~60 saves)."""
+    from forkserver import ForkServer
+
+    with ForkServer(TESTS) as server:
+        yield server
+
+
+@pytest.fixture(scope="module")
 def base(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("faults") / "base"
     save_synthetic(root, seed=1)
@@ -95,18 +104,22 @@ def _check_after(root: Path, capsys) -> int:
 
 
 @pytest.mark.slow
-def test_a_kill_at_every_step_of_a_save_loses_no_finished_episode(base, tmp_path, capsys):
+def test_a_kill_at_every_step_of_a_save_loses_no_finished_episode(base, forks, tmp_path, capsys):
     dry = tmp_path / "dry"
     shutil.copytree(base, dry)
-    result = _child(dry, 0)
+    result = _child(dry, 0)  # a plain child process counts the steps ...
     assert result.returncode == 0, result.stderr[-2000:]
     steps = int(result.stdout.split("steps")[-1])
     assert steps > 10
+    shutil.rmtree(dry)
+    shutil.copytree(base, dry)
+    forked = forks.run(dry, 0)  # ... and a forked one sees the same steps
+    assert forked.returncode == 0 and int(forked.stdout.split("steps")[-1]) == steps, forked.stderr[-2000:]
     outcomes = []
     for at in range(1, steps + 1):
         root = tmp_path / f"kill{at}"
         shutil.copytree(base, root)
-        result = _child(root, at)
+        result = forks.run(root, at)
         assert result.returncode == 137, (at, result.stderr[-2000:])
         outcomes.append(_check_after(root, capsys))
         shutil.rmtree(root)
@@ -114,17 +127,18 @@ def test_a_kill_at_every_step_of_a_save_loses_no_finished_episode(base, tmp_path
 
 
 @pytest.mark.slow
-def test_a_full_disk_at_any_step_leaves_the_dataset_as_it_was(base, tmp_path):
+def test_a_full_disk_at_any_step_leaves_the_dataset_as_it_was(base, forks, tmp_path):
     from vtdata.dataset import VtDataset
     from vtdata.dataset.check import check_dataset
 
     dry = tmp_path / "dry"
     shutil.copytree(base, dry)
-    steps = int(_child(dry, 0, mode="enospc").stdout.split("steps")[-1])  # the steps that take space
+    steps = int(forks.run(dry, 0, mode="enospc").stdout.split("steps")[-1])  # the steps that take space
+    assert steps > 5
     for at in range(1, steps + 1):
         root = tmp_path / f"full{at}"
         shutil.copytree(base, root)
-        result = _child(root, at, mode="enospc")
+        result = forks.run(root, at, mode="enospc")
         assert result.returncode == 1 and "no space left" in result.stderr, (at, result.stderr[-1500:])
         assert VtDataset(root).total_episodes == 1 and check_dataset(root) == []  # as before the episode
         assert not (root / ".vtdata-journal").exists() and not list(root.glob("tmp*"))

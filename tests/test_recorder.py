@@ -189,6 +189,7 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
         timeout=240,
     )
     assert result.returncode == 0, result.stderr[-2000:]
+    assert "libx264" not in result.stderr and "kb/s" not in result.stderr, result.stderr[-2000:]  # no codec stats
     ds = _load(out)
     assert ds.num_episodes == n + 1
     assert [i.index for i in VtDataset(out).episodes()] == list(range(n + 1))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import cv2
@@ -13,13 +14,6 @@ from teleop.tactile.config import TactileConfig
 LED_AZIMUTHS_DEG = (90.0, 210.0, 330.0)
 LED_COLORS = np.array([[1.0, 0.25, 0.2], [0.2, 1.0, 0.3], [0.25, 0.35, 1.0]])
 BASE_COLOR = np.array([70.0, 70.0, 78.0])
-
-
-def led_directions(config: TactileConfig) -> np.ndarray:
-    """Unit vectors from the gel toward each LED in image coordinates (row, col, out), ``(3, 3)``."""
-    elev = np.deg2rad(config.led_elevation_deg)
-    az = np.deg2rad(np.array(LED_AZIMUTHS_DEG))
-    return np.stack([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.full(3, np.sin(elev))], axis=1)
 
 
 DOME_OUTSIDE = 6.0  # level of the pixels outside a dome's image circle (the dark lens barrel)
@@ -44,7 +38,7 @@ def background(config: TactileConfig) -> np.ndarray:
         rim = np.clip((1.0 - np.hypot(rows, cols)) * radius / VIGNETTE_PX, 0.0, 1.0)
         rim = rim * rim * (3.0 - 2.0 * rim)  # smoothstep: 0 at the circle, 1 a rim's width inside
         image = DOME_OUTSIDE + (image - DOME_OUTSIDE) * rim[..., None]
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(np.clip(np.rint(image), 0, 255).astype(np.uint8))  # C order: composing is 30x faster
 
 
 def spread(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[float, float]) -> np.ndarray:
@@ -67,6 +61,18 @@ def shift(indentation: np.ndarray, shift_m: tuple[float, float], pixel_size: tup
     )
 
 
+@functools.lru_cache(maxsize=8)
+def _shading_matrix(elevation_deg: float, light_gain: float, darkening: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(4, 3)`` weights of (1/norm, grad_r/norm, grad_c/norm, indentation) per colour, and the
+    ``(3,)`` offset, of :func:`shade` (``darkening``: levels per metre of indentation)."""
+    elev = np.deg2rad(elevation_deg)
+    az = np.deg2rad(np.array(LED_AZIMUTHS_DEG))
+    lr, lc, lz = np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.full(3, np.sin(elev))
+    gains = light_gain * LED_COLORS  # (LED, RGB)
+    mixing = np.stack([lz @ gains, -(lr @ gains), -(lc @ gains), np.full(3, -darkening)]).astype(np.float32)
+    return mixing, (-(lz @ gains)).astype(np.float32)
+
+
 def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[Any, Any]) -> np.ndarray:
     """Intensity change of each pixel caused by the deformed gel, ``float32 (H, W, 3)`` [levels].
 
@@ -78,14 +84,15 @@ def shade(indentation: np.ndarray, config: TactileConfig, pixel_size: tuple[Any,
     grad_r = np.gradient(indentation, axis=0) * (np.float32(-1.0) / np.asarray(pixel_size[0], dtype=np.float32))
     grad_c = np.gradient(indentation, axis=1) * (np.float32(-1.0) / np.asarray(pixel_size[1], dtype=np.float32))
     inv_norm = 1.0 / np.sqrt(grad_r * grad_r + grad_c * grad_c + np.float32(1.0))
-    response = np.empty((*indentation.shape, 3), dtype=np.float32)  # (H, W, LED)
-    directions = led_directions(config).astype(np.float32)
-    for k in range(len(directions)):
-        lr, lc, lz = np.float32(directions[k, 0]), np.float32(directions[k, 1]), np.float32(directions[k, 2])
-        response[..., k] = (lz - grad_r * lr - grad_c * lc) * inv_norm - lz  # cos(n, l) - cos(n0, l)
-    gains = (config.light_gain * LED_COLORS).astype(np.float32)  # (LED, RGB)
-    delta = (response.reshape(-1, 3) @ gains).reshape(response.shape)
-    delta -= np.float32(config.depth_darkening / config.gel_thickness) * indentation[..., None]
+    # Per LED k: cos(n, l_k) - cos(n0, l_k) = (lz - grad_r lr - grad_c lc) / norm - lz, linear in
+    # (1/norm, grad_r/norm, grad_c/norm); the colour is that times the LED's gains, summed over LEDs,
+    # so the three LEDs and the depth darkening fold into one (H, W, 4) @ (4, RGB) product.
+    mixing, offset = _shading_matrix(
+        config.led_elevation_deg, config.light_gain, config.depth_darkening / config.gel_thickness
+    )
+    terms = np.stack([inv_norm, grad_r * inv_norm, grad_c * inv_norm, indentation], axis=-1)  # (H, W, 4)
+    delta = terms @ mixing
+    delta += offset
     return delta
 
 

@@ -47,7 +47,7 @@ class StudyConfig:
         held_out: The held-out task (its demonstrations are added only for the last stage).
         held_out_episodes: Demonstrations of the held-out task added before training continues.
         encoder_steps: Optimizer steps of each offline autoencoder.
-        objective: The scene autoencoder's objective: pixels or objects (see train-encoder).
+        objective: The scene autoencoder's objective: pixels, objects or metric (see train-encoder).
         wm_steps: Optimizer steps of each world model.
         continue_steps: Further steps when training continues with the held-out task's demonstrations.
         batch_size: World-model windows per step.
@@ -90,6 +90,10 @@ class StudyConfig:
         bad = [p for p in self.planners if p not in (*PLANNERS, "random")]
         if bad:
             raise VtdataError(f"Unknown planner(s) {bad}. Valid: {', '.join((*PLANNERS, 'random'))}")
+        from vtdata.learning.encoders import OBJECTIVES
+
+        if self.objective not in OBJECTIVES:
+            raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps and encoder_steps must be >= 1")
         self.out = Path(self.out)

@@ -19,7 +19,7 @@ from vtwm.encoders.base import FrameDecoder, FrameEncoder
 
 logger = logging.getLogger(__name__)
 
-OBJECTIVES = ("pixels", "objects")
+OBJECTIVES = ("pixels", "objects", "metric")
 PAIR_GAP = 5  # frames between the two tactile images Sparsh reads (0.17 s at 30 Hz)
 VISION_SPECS = "ae, cosmos:FOLDER_OR_HUB_ID"
 TACTILE_SPECS = "ae, sparsh:FOLDER_OR_HUB_ID"
@@ -39,7 +39,11 @@ class EncoderTrainConfig:
         objective: pixels (every pixel's reconstruction error counts the same) or objects (pixels near the
             task objects and the hand, projected from the recorded poses, weigh object_weight times more, so
             small objects are not given up for the background).
-        object_weight: Extra weight at the objects' and the hand's centres with objective objects.
+            metric: objects, and the scene latents' pairwise L2 distances trained to follow the
+            distances of the recorded object and wrist positions (privileged state, used only to train;
+            the encoder still sees pixels only), so a latent cost ranks states by where the objects are.
+        object_weight: Extra weight at the objects' and the hand's centres with objectives objects, metric.
+        metric_weight: Weight of the distance-matching loss with objective metric.
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -50,12 +54,15 @@ class EncoderTrainConfig:
     tactile_hw: tuple[int, int] = (48, 64)
     objective: str = field(default="pixels", metadata={"choices": OBJECTIVES})
     object_weight: float = 20.0
+    metric_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown --objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
         if self.object_weight < 0:
             raise VtdataError(f"--object-weight must be >= 0, got {self.object_weight}")
+        if not self.metric_weight >= 0:  # also nan
+            raise VtdataError(f"--metric-weight must be >= 0, got {self.metric_weight}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
         if self.steps < 1 or self.every < 1:
@@ -76,6 +83,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     scene: list[np.ndarray] = []
     tactile: list[np.ndarray] = []
     weights: list[np.ndarray] = []
+    states: list[np.ndarray] = []
     for ds in datasets:
         cameras = [schema.SCENE_KEY, *(schema.tactile_key(f) for f in ds.fingers)]
         for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
@@ -84,17 +92,23 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             scene += list(videos[schema.SCENE_KEY][:: config.every])
             for key in cameras[1:]:
                 tactile += list(videos[key][:: config.every])
-            if config.objective == "objects":
+            if config.objective in ("objects", "metric"):
                 weights += list(
                     object_weights(ds, episode.columns, config.scene_hw, config.object_weight)[:: config.every]
                 )
+            if config.objective == "metric":
+                states += list(privileged_positions(episode.columns)[:: config.every])
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
     paths: dict[str, list[Path]] = {}
     for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
         ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
         weight = np.stack(weights) if name == "scene" and weights else None
-        history = train_autoencoder(ae, np.stack(frames), steps=config.steps, seed=config.seed, weights=weight)
+        state = np.stack(states) if name == "scene" and states else None
+        history = train_autoencoder(
+            ae, np.stack(frames), config.steps, seed=config.seed, weights=weight, states=state,
+            metric_weight=config.metric_weight,
+        )  # fmt: skip
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
         paths[name] = [ds.encoder_path(name) for ds in datasets]
         paths[name][0].parent.mkdir(exist_ok=True)
@@ -103,6 +117,13 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             path.parent.mkdir(exist_ok=True)
             shutil.copyfile(paths[name][0], path)
     return paths
+
+
+def privileged_positions(columns: dict) -> np.ndarray:
+    """Per frame, the task objects' and the wrist's positions ``(T, 3 (O + 1))`` [m] (recorded state)."""
+    env = np.stack(list(columns[schema.ENV_KEY])).astype(np.float64)
+    wrist = np.stack(list(columns[schema.STATE_KEY]))[:, :3].astype(np.float64)
+    return np.concatenate([env.reshape(len(env), -1, 7)[..., :3].reshape(len(env), -1), wrist], axis=1)
 
 
 def object_weights(dataset: VtDataset, columns: dict, hw: tuple[int, int], weight: float) -> np.ndarray:

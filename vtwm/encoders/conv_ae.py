@@ -121,6 +121,15 @@ class ConvAutoencoder(nn.Module):
         w = weights[:, None]
         return (err * w).mean() / w.mean()
 
+    def metric_loss(self, frames: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
+        """How far the latent distances between the frames of a batch are from their states' distances
+        ``states (B, K)`` (each set of distances scaled to a mean of 1): 0 when latent L2 ranks every
+        pair as the states do, so a planner's latent cost follows the task objects."""
+        z = self.encode(frames).flatten(1)  # (B, S * D)
+        d_lat = torch.pdist(z)  # (B (B - 1) / 2,)
+        d_state = torch.pdist(states.float())
+        return ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
+
     def save(self, path: Path) -> None:
         torch.save({"config": asdict(self.config), "name": self.name, "state": self.state_dict()}, path)
 
@@ -148,14 +157,20 @@ def train_autoencoder(
     lr: float = 2e-3,
     seed: int = 0,
     weights: np.ndarray | None = None,
+    states: np.ndarray | None = None,
+    metric_weight: float = 1.0,
 ) -> list[float]:
     """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
-    ``(N, h, w)`` at the model's input size; returns the loss per step (tqdm progress)."""
+    ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the :meth:`metric_loss`
+    added with ``metric_weight``; returns the loss per step (tqdm progress)."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
     g = torch.Generator().manual_seed(seed)
     data = torch.from_numpy(np.ascontiguousarray(frames))
     weight_map = torch.from_numpy(np.ascontiguousarray(weights, dtype=np.float32)) if weights is not None else None
+    state_vec = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32)) if states is not None else None
+    if state_vec is not None and len(state_vec) != len(data):
+        raise VtwmError(f"{len(state_vec)} states for {len(data)} frames")
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
     model.train()
     history = []
@@ -164,6 +179,8 @@ def train_autoencoder(
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
         loss = model.reconstruction_loss(data[idx], weight_map[idx] if weight_map is not None else None)
+        if state_vec is not None and len(idx) > 2:
+            loss = loss + metric_weight * model.metric_loss(data[idx], state_vec[idx])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
