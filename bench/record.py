@@ -1,8 +1,10 @@
 """Real-time factor of recording: simulated seconds recorded per wall second, one process.
 
-Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264]
+Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264] [--workers 1 2]
 Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON
-object with every task's figures.
+object with every task's figures. With ``--workers N [N ...]``: ``vtdata record --workers N`` end to end
+(start-up, simulation, encoding and the merge included) for each count on the same episodes, episodes per
+hour and real-time factor per count, and the scaling against the first count.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from teleop.env import SimEnv
 from teleop.tasks import names
 from vtdata.collect.record import episode_seed, recording_spec, run_episode
 from vtdata.dataset.recorder import Recorder
+from vtdata.dataset.schema import FPS
 
 
 def bench_task(task: str, episodes: int, codec: str) -> dict:
@@ -66,13 +69,42 @@ def bench_task(task: str, episodes: int, codec: str) -> dict:
     }
 
 
+def bench_workers(task: str, episodes: int, counts: list[int]) -> list[dict]:
+    """Wall time of the whole ``record`` call per worker count (the same episodes each time)."""
+    from vtdata.collect.record import RecordConfig, record
+
+    rows = []
+    for workers in counts:
+        out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
+        start = time.perf_counter()
+        new = record(RecordConfig(task=task, episodes=episodes, out=out, workers=workers), progress=False)
+        wall = time.perf_counter() - start
+        shutil.rmtree(out.parent, ignore_errors=True)
+        simulated = sum(r.length for r in new) / FPS  # [s]
+        rows.append({"workers": workers, "episodes": len(new), "wall_s": round(wall, 1),
+                     "episodes_per_hour": round(3600 * len(new) / wall, 1),
+                     "real_time_factor": round(simulated / wall, 3)})  # fmt: skip
+    for row in rows:
+        row["scaling"] = round(row["episodes_per_hour"] / rows[0]["episodes_per_hour"], 2)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="push", help="a task name, or 'all'")
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
+    parser.add_argument("--workers", type=int, nargs="+", help="worker counts to compare (vtdata record --workers)")
     args = parser.parse_args()
     tasks = names() if args.task == "all" else [args.task]
+    if args.workers:
+        rows = bench_workers(tasks[0], args.episodes, args.workers)
+        for row in rows:
+            print(f"{tasks[0]} --workers {row['workers']}: {row['episodes']} episodes in {row['wall_s']} s, "
+                  f"{row['episodes_per_hour']} episodes/h, real-time factor {row['real_time_factor']:.2f}x, "
+                  f"scaling {row['scaling']:.2f}x")  # fmt: skip
+        print(json.dumps({"task": tasks[0], "workers": rows}))
+        return
     results = []
     for task in tasks:
         figures = bench_task(task, args.episodes, args.codec)

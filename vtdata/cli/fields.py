@@ -116,7 +116,7 @@ def add_fields(
             action = argparse.BooleanOptionalAction if default else "store_true"
             parser.add_argument(flag(name), dest=name, action=action, default=bool(default), help=text)
             continue
-        kwargs["type"] = {int: integer, float: finite_float, Path: Path}.get(scalar, str)
+        kwargs["type"] = f.metadata.get("parse") or {int: integer, float: finite_float, Path: Path}.get(scalar, str)
         if many:
             kwargs["nargs"] = "+"
         if metavar and name in metavar:

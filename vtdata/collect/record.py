@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Iterable
+import os
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ class RecordConfig:
         codec: Video codec: h264 (fast) or libsvtav1 (LeRobot's default).
         raw_log: Also write each episode's streams, at their own rates, to out/raw/episode_NNNNNN.mcap.
         view: Stream the recording live to the Rerun viewer.
+        workers: Processes simulating episodes at once (auto: one per core); the dataset is the same as with 1.
     """
 
     task: str = "push"
@@ -56,6 +58,7 @@ class RecordConfig:
     codec: str = field(default="h264", metadata={"choices": VIDEO_CODECS})
     raw_log: bool = False
     view: bool = False
+    workers: int = field(default=1, metadata={"parse": lambda text: worker_count(text)})
 
     def __post_init__(self) -> None:
         if self.task not in task_names():
@@ -72,7 +75,23 @@ class RecordConfig:
             raise VtdataError(f"Unknown --codec {self.codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
         if self.exist not in EXIST:
             raise VtdataError(f"exist must be one of {', '.join(EXIST)}, got {self.exist!r}")
+        if self.workers < 1:
+            raise VtdataError(f"--workers must be >= 1 or auto, got {self.workers}")
+        if self.workers > 1 and self.view:
+            raise VtdataError("--view shows one simulation; drop it or use --workers 1")
         self.out = Path(self.out)
+
+
+def worker_count(text: str) -> int:
+    """``--workers``: a count, or ``auto`` for the cores this process may use."""
+    import argparse
+
+    if text == "auto":
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of processes or auto, got {text!r}") from None
 
 
 def episode_seed(base_seed: int, episode_index: int) -> int:
@@ -220,6 +239,9 @@ def record(
 ) -> list[EpisodeRecord]:
     """Record ``config.episodes`` demonstrations into ``config.out``; return the new episodes' records.
 
+    With ``config.workers`` > 1 the episodes are simulated in that many processes
+    (:mod:`vtdata.collect.parallel`); the dataset holds the same episodes in the same order.
+
     Args:
         env_config: Simulation settings (default: :class:`~teleop.env.EnvConfig`'s).
         view_sink: ``.rrd`` file for the live view (``config.view``) instead of a spawned viewer.
@@ -227,30 +249,71 @@ def record(
     env_config = env_config or EnvConfig()
     if env_config.proprio_rate and not config.raw_log:
         raise VtdataError("--proprio-rate only applies to raw logs; add --raw-log (or drop --proprio-rate)")
+    from vtdata.collect.parallel import finish_pending, record_parallel
+
+    finish_pending(config.out, config.exist)  # what an interrupted `--workers` recording left
     check_output(config.out, config.exist)
+    if config.workers > 1:
+        return record_parallel(config, env_config, progress)
     env = SimEnv(config.task, env_config)
     spec = recording_spec(env, config.codec)
     recorder = Recorder(config.out, spec, exist=config.exist)
-    start = recorder.num_episodes
-    slots = new_slots(config.seed, start, config.episodes, [r.seed for r in recorder.infos])
-    modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
-    max_steps = round(config.max_seconds / env.config.ctrl_dt)
-    new: list[EpisodeRecord] = []
+    jobs = plan_jobs(config, recorder)
     bar = tqdm(total=config.episodes, desc=f"record {config.task}", unit="ep", disable=not progress)
     show = config.view or view_sink is not None
     viewer, on_frame = live_view(env, view_sink) if show else (None, None)
-    staging = config.out.with_name(config.out.name + ".raw-staging")
+
+    def saved(record_: EpisodeRecord) -> None:
+        bar.set_postfix(mode=record_.mode, success=record_.success)
+        bar.update(1)
+
+    try:
+        return record_jobs(env, recorder, spec, jobs, config, saved, viewer, on_frame)
+    finally:
+        bar.close()
+        recorder.close()
+        env.close()
+        if viewer is not None:
+            viewer.close()
+
+
+def plan_jobs(config: RecordConfig, recorder: Recorder) -> list[tuple[int, str]]:
+    """The ``(slot, mode)`` of each episode to add: the next slots whose seeds are not recorded yet,
+    with round(F x N) failure modes spread over them by the seed."""
+    start = recorder.num_episodes
+    slots = new_slots(config.seed, start, config.episodes, [r.seed for r in recorder.infos])
+    modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
+    return list(zip(slots, modes, strict=True))
+
+
+def record_jobs(
+    env: SimEnv,
+    recorder: Recorder,
+    spec: RecordingSpec,
+    jobs: Sequence[tuple[int, str]],
+    config: RecordConfig,
+    saved: Callable[[EpisodeRecord], None] | None = None,
+    viewer: Any = None,
+    on_frame: Callable[[Frame, np.ndarray, str], None] | None = None,
+) -> list[EpisodeRecord]:
+    """Simulate each ``(slot, mode)`` of ``jobs`` from seed ``(config.seed, slot)`` and save it into
+    ``recorder`` (with its raw log under the recorder's folder when ``config.raw_log``); ``saved`` is
+    called after each save. A crash mid-episode discards that episode only."""
+    out = recorder.root
+    max_steps = round(config.max_seconds / env.config.ctrl_dt)
+    staging = out.with_name(out.name + ".raw-staging")
     for stale in staging.glob("*.mcap"):  # the log of an episode a crash cut short: never saved
         logger.warning("removing %s, the raw log of an episode that was not saved", stale)
         stale.unlink()
+    new: list[EpisodeRecord] = []
     try:
-        for slot, mode in zip(slots, modes, strict=True):
+        for slot, mode in jobs:
             index = recorder.num_episodes
             seed = episode_seed(config.seed, slot)
             demo = demos.load(config.task, mode, env.config.ctrl_dt, seed=seed)
             if viewer is not None:
                 viewer.start_episode(config.task, index, mode)
-            final = raw_log_path(config.out, index)
+            final = raw_log_path(out, index)
             raw_path = staging / final.name  # moved into the dataset once the episode is saved
             raw = EpisodeRawLog(raw_path, env.fingers, spec) if config.raw_log else None
             callback = _both(on_frame, raw.log if raw is not None else None)
@@ -270,14 +333,9 @@ def record(
                 final.parent.mkdir(exist_ok=True)
                 raw_path.replace(final)
             new.append(record_)
-            bar.set_postfix(mode=mode, success=record_.success)
-            bar.update(1)
+            if saved is not None:
+                saved(record_)
     finally:
-        bar.close()
-        recorder.close()
-        env.close()
-        if viewer is not None:
-            viewer.close()
         if staging.is_dir() and not any(staging.iterdir()):
             staging.rmdir()
     return new

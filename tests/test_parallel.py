@@ -1,0 +1,104 @@
+"""``vtdata record --workers N``: the same dataset as one process, merged by LeRobot's aggregation,
+and nothing lost or doubled when a parallel recording is interrupted."""
+
+from __future__ import annotations
+
+import queue
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from teleop.env import EnvConfig, SimEnv
+from vtdata.collect.parallel import _worker, fix_episode_file_indices, pending, settle_merge, shards_root
+from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
+from vtdata.dataset import schema
+from vtdata.dataset.check import check_dataset
+from vtdata.dataset.reader import VtDataset, raw_log_path
+from vtdata.dataset.recorder import Recorder
+from vtdata.errors import VtdataError
+
+
+def _config(out: Path, workers: int, **kw) -> RecordConfig:
+    base = {"task": "push", "episodes": 3, "out": out, "max_seconds": 1.0, "failure_rate": 0.34, "raw_log": True}
+    return RecordConfig(**{**base, **kw}, workers=workers)
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("parallel")
+    record(_config(root / "one", 1), progress=False)
+    record(_config(root / "two", 2), progress=False)
+    return root / "one", root / "two"
+
+
+def test_two_workers_record_the_same_episodes_frame_for_frame(pair):
+    one, two = (VtDataset(p) for p in pair)
+    assert one.episodes() == two.episodes()  # seed, mode, outcome, length, index: same order
+    assert len({r.mode for r in one.episodes()}) == 2  # a failure among them
+    keys = [k for k, f in one.features.items() if f["dtype"] != "video"]
+    a, b = one.read_columns(keys), two.read_columns(keys)
+    for key in keys:
+        assert np.array_equal(np.stack(list(a[key])), np.stack(list(b[key]))), key
+    cameras = [schema.SCENE_KEY, schema.tactile_key("index")]
+    for e in range(one.total_episodes):
+        va, vb = one.episode(e, cameras).videos, two.episode(e, cameras).videos
+        for key in cameras:
+            assert np.array_equal(va[key], vb[key]), (e, key)
+        assert raw_log_path(two.root, e).read_bytes() == raw_log_path(one.root, e).read_bytes()
+    assert check_dataset(two.root) == [] and not pending(two.root)
+    assert fix_episode_file_indices(two.root) == 0  # LeRobot's aggregation mis-numbers them; fixed after
+
+
+def test_an_interrupted_parallel_recording_is_merged_by_resume_without_a_duplicate(pair, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(pair[1], out)
+    # what a killed `--workers` run leaves: a shard holding a finished episode, never merged
+    config = _config(out, 1, episodes=1)
+    env = SimEnv("push", EnvConfig())
+    with Recorder(out, recording_spec(env, "h264"), exist="resume") as recorder:
+        jobs = plan_jobs(config, recorder)
+    env.close()
+    events: queue.Queue = queue.Queue()
+    _worker(str(shards_root(out) / "shard-000"), jobs, config, EnvConfig(), events)  # type: ignore[arg-type]
+    assert events.get_nowait()[0] == "saved" and pending(out)
+    with pytest.raises(VtdataError, match="--resume to merge them"):
+        record(_config(out, 2, episodes=1), progress=False)
+    record(_config(out, 2, episodes=2, exist="resume"), progress=False)
+    seeds = [r.seed for r in VtDataset(out).episodes()]
+    assert len(seeds) == 3 + 1 + 2 and len(set(seeds)) == len(seeds)
+    assert check_dataset(out) == [] and not pending(out)
+    assert all(raw_log_path(out, e).is_file() for e in range(len(seeds)))
+
+
+def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):
+    out = tmp_path / "ds"
+
+    def folders(*names: str) -> None:
+        for name in names:
+            path = out.with_name(out.name + name) if name else out
+            path.mkdir()
+            (path / "which").write_text(name or "out")
+
+    folders(".old", ".merging", ".shards")  # killed between OUT -> OUT.old and OUT.merging -> OUT
+    settle_merge(out)
+    assert (out / "which").read_text() == ".merging" and not pending(out)
+    for p in tmp_path.iterdir():
+        shutil.rmtree(p)
+    folders("", ".old", ".shards")  # swapped, the shards not deleted yet
+    settle_merge(out)
+    assert (out / "which").read_text() == "out" and not pending(out)
+    for p in tmp_path.iterdir():
+        shutil.rmtree(p)
+    folders("", ".merging", ".shards")  # never swapped: the shards keep their episodes
+    settle_merge(out)
+    assert (out / "which").read_text() == "out" and shards_root(out).is_dir() and pending(out)
+
+
+def test_worker_counts_are_checked():
+    assert worker_count("auto") >= 1 and worker_count("3") == 3
+    with pytest.raises(VtdataError, match="--workers must be >= 1 or auto"):
+        RecordConfig(workers=0)
+    with pytest.raises(VtdataError, match="--view shows one simulation"):
+        RecordConfig(workers=2, view=True)

@@ -1,0 +1,293 @@
+"""``vtdata record --workers N``: episodes simulated in N processes, merged into one LeRobot dataset.
+
+The episodes to add are planned as in one process (slot and mode of each, :func:`plan_jobs`) and split
+into N contiguous chunks. Worker *k* records its chunk into ``OUT.shards/shard-KKK``, a complete vtdata
+dataset written through a :class:`~vtdata.dataset.recorder.Recorder` (so a kill costs at most the episode
+being saved, as in one process). When the workers are done, or stopped, the finished episodes of the
+shards are merged after OUT's own, in shard order, by LeRobot's ``aggregate_datasets``: the dataset then
+holds the same episodes, in the same order, as ``--workers 1`` would have written.
+
+The merge never leaves OUT half-written: the merged dataset is built beside it (``OUT.merging``) and
+checked, then ``OUT -> OUT.old``, ``OUT.merging -> OUT``, the shards and ``OUT.old`` are deleted.
+:func:`settle_merge` completes or undoes a merge that was killed, from which of those folders exist;
+``--resume`` runs it and merges whatever a killed recording left in its shards before recording more.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import multiprocessing as mp
+import os
+import queue as queue_module
+import shutil
+import signal
+import traceback
+from pathlib import Path
+
+from tqdm import tqdm
+
+from teleop.env import EnvConfig, SimEnv
+from vtdata.collect.record import RecordConfig, plan_jobs, record_jobs, recording_spec
+from vtdata.dataset.check import check_dataset
+from vtdata.dataset.lock import FolderLock
+from vtdata.dataset.reader import RAW_DIR, EpisodeRecord, VtDataset, is_dataset, raw_log_path
+from vtdata.dataset.recorder import Recorder, repair
+from vtdata.errors import VtdataError
+
+logger = logging.getLogger(__name__)
+
+LEROBOT_ENTRIES = ("meta", "data", "videos")  # what aggregate_datasets writes
+STALE_ENTRIES = ("latents",)  # caches of the episodes before the merge: rebuilt by `vtdata encode`
+
+
+def shards_root(out: Path) -> Path:
+    return out.with_name(out.name + ".shards")
+
+
+def _merging(out: Path) -> Path:
+    return out.with_name(out.name + ".merging")
+
+
+def _old(out: Path) -> Path:
+    return out.with_name(out.name + ".old")
+
+
+def pending(out: Path) -> bool:
+    """Whether a parallel recording into ``out`` left shards or an unfinished merge."""
+    return any(p.exists() for p in (shards_root(out), _merging(out), _old(out)))
+
+
+def settle_merge(out: Path) -> None:
+    """Finish or undo a merge into ``out`` that was killed (the caller holds ``out``'s lock)."""
+    old, merging = _old(out), _merging(out)
+    if old.exists() and not out.exists():  # killed between the two renames
+        if merging.exists():
+            logger.info("completing the merge into %s that was interrupted", out)
+            merging.rename(out)  # it was checked before the first rename
+        else:
+            old.rename(out)
+    if old.exists():  # swapped: the shards' episodes are in out
+        shutil.rmtree(shards_root(out), ignore_errors=True)
+        shutil.rmtree(old)
+    elif merging.exists():  # never swapped: the shards still hold their episodes
+        shutil.rmtree(merging)
+
+
+def finish_pending(out: Path, exist: str) -> None:
+    """Before recording into ``out``: what an interrupted parallel recording left is merged
+    (``resume``), removed (``overwrite``) or refused (``error``, naming the way on)."""
+    if not pending(out):
+        return
+    if exist == "error":
+        raise VtdataError(
+            f"{shards_root(out)} holds episodes of a parallel recording into {out} that was interrupted: "
+            "pass --resume to merge them and go on, or --overwrite to start over"
+        )
+    lock = FolderLock(out)
+    try:
+        if exist == "overwrite":
+            for path in (shards_root(out), _merging(out), _old(out)):
+                shutil.rmtree(path, ignore_errors=True)
+            return
+        settle_merge(out)
+        merged = merge_shards(out)
+        if merged:
+            logger.warning("merged %d finished episode(s) of an interrupted parallel recording into %s", merged, out)
+    finally:
+        lock.release()
+
+
+def _shard_sources(out: Path) -> list[Path]:
+    """The shards holding finished episodes, each settled and repaired (and locked while read)."""
+    sources = []
+    for shard in sorted(p for p in shards_root(out).glob("shard-*") if p.is_dir()):
+        lock = FolderLock(shard)  # a worker of a killed recording that still runs is named here
+        try:
+            if is_dataset(shard):
+                repair(shard)  # an interrupted save settled, its leftovers removed
+                if VtDataset(shard).total_episodes > 0:
+                    sources.append(shard)
+        finally:
+            lock.release()
+    return sources
+
+
+def merge_shards(out: Path) -> int:
+    """Merge the finished episodes of ``out``'s shards after its own (the caller holds ``out``'s lock);
+    returns how many were merged. The shards are deleted once their episodes are in ``out``."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    sources = _shard_sources(out) if shards_root(out).exists() else []
+    if not sources:
+        shutil.rmtree(shards_root(out), ignore_errors=True)
+        return 0
+    own = is_dataset(out) and VtDataset(out).total_episodes > 0
+    roots = ([out] if own else []) + sources
+    for root in roots:
+        fix_episode_file_indices(root)
+    merging = _merging(out)
+    shutil.rmtree(merging, ignore_errors=True)
+    aggregate_datasets(
+        repo_ids=[f"vtdata/{r.name}" for r in roots], aggr_repo_id=f"vtdata/{out.name}", roots=roots, aggr_root=merging
+    )
+    fix_episode_file_indices(merging)
+    _carry_files(out if own else None, sources, merging)
+    problems = check_dataset(merging)
+    if problems:
+        shutil.rmtree(merging)
+        raise VtdataError(f"merging {shards_root(out)} into {out} gave an unsound dataset: {problems[0]}")
+    merged = sum(VtDataset(s).total_episodes for s in sources)
+    out.mkdir(parents=True, exist_ok=True)
+    out.rename(_old(out))
+    merging.rename(out)
+    shutil.rmtree(shards_root(out))
+    shutil.rmtree(_old(out))
+    return merged
+
+
+def fix_episode_file_indices(root: Path) -> int:
+    """Make each row's ``meta/episodes/{chunk,file}_index`` name the file it is in; returns the rows fixed.
+
+    LeRobot 0.6.1's ``aggregate_datasets`` writes wrong ones for the sources after the first (all rows
+    land in ``file-000``, some say ``file-001``); LeRobot's loader reads every file and does not notice,
+    but a later aggregation of that dataset opens the named file and fails. Each file is replaced whole
+    (written beside it, then renamed), so a kill leaves the old or the new one."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    fixed = 0
+    for path in sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        chunk, file = int(path.parent.name.split("-")[1]), int(path.stem.split("-")[1])
+        table = pq.read_table(path)
+        names = ("meta/episodes/chunk_index", "meta/episodes/file_index")
+        if any(n not in table.column_names for n in names):
+            continue
+        want = (chunk, file)
+        wrong = sum(int(v != w) for n, w in zip(names, want, strict=True) for v in table.column(n).to_pylist())
+        if not wrong:
+            continue
+        for name, value in zip(names, want, strict=True):
+            i = table.column_names.index(name)
+            column = pa.array([value] * table.num_rows, type=table.schema.field(name).type)
+            table = table.set_column(i, table.schema.field(name), column)
+        tmp = path.with_name(path.name + ".tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+        fixed += wrong
+    return fixed
+
+
+def _link(src: str | Path, dst: str | Path) -> None:
+    Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.link(src, dst)
+    except OSError:  # another file system
+        shutil.copy2(src, dst)
+
+
+def _carry_files(own: Path | None, sources: list[Path], merging: Path) -> None:
+    """Raw logs renumbered to the merged episode indices, and ``own``'s other vtdata files."""
+    offset = 0
+    for root in [own] if own is not None else []:
+        for entry in root.iterdir():
+            if entry.name in LEROBOT_ENTRIES or entry.name == RAW_DIR:
+                continue
+            if entry.name in STALE_ENTRIES:
+                logger.warning("%s describes the episodes before the merge: not carried over", entry)
+                continue
+            if entry.is_dir():
+                shutil.copytree(entry, merging / entry.name, copy_function=_link)
+            else:
+                _link(entry, merging / entry.name)
+    for root in ([own] if own is not None else []) + sources:
+        count = VtDataset(root).total_episodes
+        for i in range(count):
+            log = raw_log_path(root, i)
+            if log.is_file():
+                _link(log, raw_log_path(merging, offset + i))
+        offset += count
+
+
+def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue) -> None:
+    """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``."""
+    try:
+        env = SimEnv(config.task, env_config)
+        spec = recording_spec(env, config.codec)
+        with Recorder(Path(shard), spec, exist="error") as recorder:
+            record_jobs(env, recorder, spec, jobs, config, lambda r: events.put(("saved", r.mode, r.success)))
+        env.close()
+    except KeyboardInterrupt:
+        events.put(("stopped", shard, ""))
+    except BaseException as exc:  # reported to the parent, which raises it as one line
+        events.put(("error", shard, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+    else:
+        events.put(("done", shard, ""))
+
+
+def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool = True) -> list[EpisodeRecord]:
+    """:func:`~vtdata.collect.record.record` with ``config.workers`` processes (see the module docstring)."""
+    env = SimEnv(config.task, env_config)  # the spec, checked against OUT on --resume
+    spec = recording_spec(env, config.codec)
+    env.close()
+    recorder = Recorder(config.out, spec, exist=config.exist)  # validates, repairs, holds the lock
+    start = recorder.num_episodes
+    jobs = plan_jobs(config, recorder)
+    workers = min(config.workers, len(jobs))
+    chunks = [jobs[k * len(jobs) // workers : (k + 1) * len(jobs) // workers] for k in range(workers)]
+    root = shards_root(config.out)
+    root.mkdir(parents=True, exist_ok=True)
+    shard_config = dataclasses.replace(config, workers=1, exist="error")
+    context = mp.get_context("spawn")  # a fresh interpreter per worker: no forked EGL or thread state
+    events: mp.Queue = context.Queue()
+    procs = [
+        context.Process(
+            target=_worker,
+            args=(str(root / f"shard-{k:03d}"), chunk, shard_config, env_config, events),
+            name=f"vtdata-record-{k}",
+        )
+        for k, chunk in enumerate(chunks)
+    ]
+    bar = tqdm(total=len(jobs), desc=f"record {config.task} x{workers}", unit="ep", disable=not progress)
+    errors: list[str] = []
+    interrupted = False
+    try:
+        for proc in procs:
+            proc.start()
+        finished = 0
+        while finished < len(procs):
+            try:
+                kind, first, second = events.get(timeout=1.0)
+            except queue_module.Empty:
+                if not any(p.is_alive() for p in procs) and events.empty():
+                    break  # a worker died without a word (killed)
+                continue
+            if kind == "saved":
+                bar.set_postfix(mode=first, success=second)
+                bar.update(1)
+            else:
+                finished += 1
+                if kind == "error":
+                    errors.append(second)
+    except KeyboardInterrupt:
+        interrupted = True  # each worker keeps its finished episodes and drops the one it was on
+        for proc in procs:
+            if proc.is_alive() and proc.pid is not None:
+                os.kill(proc.pid, signal.SIGINT)  # those a terminal's Ctrl-C did not reach
+    finally:
+        for proc in procs:
+            proc.join()
+        bar.close()
+        try:
+            merge_shards(config.out)  # every finished episode, also after an error or Ctrl-C
+        finally:
+            recorder.close()
+    if interrupted:
+        raise KeyboardInterrupt
+    if errors:
+        logger.error("a recording worker failed:\n%s", errors[0])
+        raise VtdataError(f"a recording worker failed: {errors[0].splitlines()[0]}")
+    failed = [p.name for p in procs if p.exitcode not in (0, None)]
+    if failed:
+        raise VtdataError(f"recording worker(s) {', '.join(failed)} died; the finished episodes are merged")
+    return list(VtDataset(config.out).episodes())[start:]
