@@ -165,6 +165,28 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
     assert "train-wm" in capsys.readouterr().err
 
 
+TIMINGS = ("plan_time_s", "plan_time_per_plan_s", "wall_s")
+
+
+def _untimed(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMINGS} for r in rows]
+
+
+def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
+    from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+    from vtwm.cem import CEMConfig
+
+    cem = CEMConfig(population=8, iterations=2, horizon=3)
+    base = {"task": "push", "trials": 3, "attempts": 1, "protocol": "final", "max_demo_seconds": 2.0, "cem": cem}
+    one = evaluate_plans(runs["vt"], PlanEvalConfig(**base), progress=False)
+    two = evaluate_plans(runs["vt"], PlanEvalConfig(**base, workers=2), progress=False)
+    assert len(one["per_trial"]) == 3 and two["workers"] == 2
+    assert _untimed(two["per_trial"]) == _untimed(one["per_trial"])
+    assert {k: v for k, v in two.items() if k not in (*TIMINGS, "per_trial", "workers")} == {
+        k: v for k, v in one.items() if k not in (*TIMINGS, "per_trial", "workers")
+    }
+
+
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):
     out = tmp_path / "rollouts.json"
     rrd = tmp_path / "rollouts.rrd"

@@ -133,11 +133,12 @@ def merge_shards(out: Path) -> int:
     )
     fix_episode_file_indices(merging)
     _carry_files(out if own else None, sources, merging)
-    problems = check_dataset(merging)
+    before = VtDataset(out).total_episodes if own else 0
+    merged = sum(VtDataset(s).total_episodes for s in sources)
+    problems = check_dataset(merging, decode=range(before, before + merged))  # out's own were sound
     if problems:
         shutil.rmtree(merging)
         raise VtdataError(f"merging {shards_root(out)} into {out} gave an unsound dataset: {problems[0]}")
-    merged = sum(VtDataset(s).total_episodes for s in sources)
     out.mkdir(parents=True, exist_ok=True)
     out.rename(_old(out))
     merging.rename(out)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -73,6 +74,7 @@ class PlanEvalConfig:
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
         threads: Physics threads of the oracle planner.
+        workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
     """
 
@@ -88,11 +90,14 @@ class PlanEvalConfig:
     max_demo_seconds: float = 40.0
     exact_rollout: bool = False
     threads: int = 1
+    workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
 
     def __post_init__(self) -> None:
         if self.task not in task_names():
             raise InvalidName("task", self.task, task_names())
+        if self.workers < 1 or self.threads < 1:
+            raise VtdataError(f"workers and threads must be >= 1, got {self.workers} and {self.threads}")
         if self.trials < 1 or self.attempts < 1:
             raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
         if self.seed < 0 or not self.max_demo_seconds > 0:
@@ -277,12 +282,82 @@ def evaluate_plans(
     trace: list[dict] | None = None,
 ) -> dict:
     """Run ``cfg.trials`` trials with one checkpoint (or a reference planner: ``oracle``, ``copy-last``,
-    ``random``, observed through ``dataset``'s encoders); the per-model part of a report."""
+    ``random``, observed through ``dataset``'s encoders); the per-model part of a report.
+
+    With ``cfg.workers`` > 1 the trials run in that many processes (each trial depends only on its
+    seed, so the rows are those of one process; only the timings differ)."""
+    spec = str(checkpoint)
+    t0 = time.perf_counter()
+    if cfg.workers > 1 and cfg.trials > 1:
+        if trace is not None:
+            raise VtdataError("--view logs the trials of one process; drop it or use --workers 1")
+        rows, about = _parallel_trials(spec, cfg, dataset, progress)
+    else:
+        rows, about = _run_trials(spec, cfg, dataset, range(cfg.trials), progress, trace)
+    successes = sum(r["success"] for r in rows)
+    subgoals = [s for r in rows for s in r["subgoals"]]
+    return {
+        "checkpoint": spec,
+        "planner": about["planner"],
+        "use_tactile": about["use_tactile"],
+        "successes": successes,
+        "success_rate": successes / len(rows),
+        "subgoal_rate": sum(s["reached"] for s in subgoals) / max(len(subgoals), 1),
+        "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
+        "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
+        "wall_s": time.perf_counter() - t0,
+        "workers": cfg.workers,
+        "per_trial": rows,
+        "action_scale": about["action_scale"],
+        "dataset": about["dataset"],
+        "trained_on_task": about["trained_on_task"],
+        "protocol": cfg.protocol,
+        "cost": cfg.cost,
+    }
+
+
+def _parallel_trials(
+    spec: str, cfg: PlanEvalConfig, dataset: Path | list[Path] | None, progress: bool
+) -> tuple[list[dict], dict]:
+    """Each trial in a pool of ``cfg.workers`` spawned processes (torch and physics one thread each)."""
+    import dataclasses
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    one = dataclasses.replace(cfg, workers=1, threads=1)
+    by_trial: dict[int, tuple[list[dict], dict]] = {}
+    bar = tqdm(total=cfg.trials, desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec} x{cfg.workers}",
+               disable=not progress)  # fmt: skip
+    with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
+        futures = {pool.submit(_run_trials, spec, one, dataset, [k], False, None): k for k in range(cfg.trials)}
+        try:
+            for future in as_completed(futures):
+                by_trial[futures[future]] = future.result()
+                bar.update(1)
+        finally:
+            bar.close()
+    rows = [by_trial[k][0][0] for k in range(cfg.trials)]
+    return rows, by_trial[0][1]
+
+
+def _one_thread() -> None:
+    torch.set_num_threads(1)
+
+
+def _run_trials(
+    spec: str,
+    cfg: PlanEvalConfig,
+    dataset: Path | list[Path] | None,
+    trials: Iterable[int],
+    progress: bool,
+    trace: list[dict] | None,
+) -> tuple[list[dict], dict]:
+    """Trials ``cfg.seed + k`` for each ``k`` of ``trials``: their rows, and what the report says about
+    the planner (name, tactile use, action scale, dataset)."""
     from vtdata.learning.cache import load_caches
     from vtwm.checkpoint import load_model
 
-    spec = str(checkpoint)
-    model, ckpt = (None, {}) if spec in REFERENCES else load_model(Path(checkpoint))
+    model, ckpt = (None, {}) if spec in REFERENCES else load_model(Path(spec))
     if model is None:
         roots = [Path(d) for d in (dataset if isinstance(dataset, list) else [dataset] if dataset else [])]
         if not roots:
@@ -292,8 +367,8 @@ def evaluate_plans(
         root = dataset_for_task(roots, cfg.task) or roots[0]
         ckpt = {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)}
     else:
-        roots = checkpoint_datasets(Path(checkpoint), ckpt, dataset)
-        root = checkpoint_dataset(Path(checkpoint), ckpt, dataset, cfg.task)
+        roots = checkpoint_datasets(Path(spec), ckpt, dataset)
+        root = checkpoint_dataset(Path(spec), ckpt, dataset, cfg.task)
     trained_on_task = VtDataset(root).task == cfg.task
     if not trained_on_task:
         logger.info("%s was not trained on %s: observing it through %s's encoders", spec, cfg.task, root)
@@ -307,35 +382,18 @@ def evaluate_plans(
         phases = planning_episode(env, cfg.protocol).subgoals
         goals = dataset_goals(cfg.goal_dataset, cfg.task, phases)
     rows = []
-    t0 = time.perf_counter()
     try:
         for k in tqdm(
-            range(cfg.trials), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec}", disable=not progress
+            list(trials), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec}", disable=not progress
         ):
             images = goals[k % len(goals)] if goals is not None else None
             rows.append(run_trial(env, encoder, planner, cfg.seed + k, cfg, images, trace))
     finally:
         env.close()
         planner.close()
-    successes = sum(r["success"] for r in rows)
-    subgoals = [s for r in rows for s in r["subgoals"]]
-    return {
-        "checkpoint": spec,
-        "planner": planner.name,
-        "use_tactile": encoder.use_tactile,
-        "successes": successes,
-        "success_rate": successes / len(rows),
-        "subgoal_rate": sum(s["reached"] for s in subgoals) / max(len(subgoals), 1),
-        "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
-        "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
-        "wall_s": time.perf_counter() - t0,
-        "per_trial": rows,
-        "action_scale": scale.to_dict(),
-        "dataset": str(root),
-        "trained_on_task": trained_on_task,
-        "protocol": cfg.protocol,
-        "cost": cfg.cost,
-    }
+    about = {"planner": planner.name, "use_tactile": encoder.use_tactile, "action_scale": scale.to_dict(),
+             "dataset": str(root), "trained_on_task": trained_on_task}  # fmt: skip
+    return rows, about
 
 
 def _cache_identity(root: Path) -> str:
