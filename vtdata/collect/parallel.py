@@ -29,7 +29,6 @@ from tqdm import tqdm
 
 from teleop.env import EnvConfig, SimEnv
 from vtdata.collect.record import RecordConfig, plan_jobs, record_jobs, recording_spec
-from vtdata.dataset.check import check_dataset
 from vtdata.dataset.lock import FolderLock
 from vtdata.dataset.reader import RAW_DIR, EpisodeRecord, VtDataset, is_dataset, raw_log_path
 from vtdata.dataset.recorder import Recorder, repair
@@ -98,14 +97,16 @@ def finish_pending(out: Path, exist: str) -> None:
         lock.release()
 
 
-def _shard_sources(out: Path) -> list[Path]:
-    """The shards holding finished episodes, each settled and repaired (and locked while read)."""
+def _shard_sources(out: Path, clean: frozenset[str] = frozenset()) -> list[Path]:
+    """The shards holding finished episodes, each settled and repaired unless its worker reported a
+    clean end (``clean``: shard names), locked while read."""
     sources = []
     for shard in sorted(p for p in shards_root(out).glob("shard-*") if p.is_dir()):
         lock = FolderLock(shard)  # a worker of a killed recording that still runs is named here
         try:
             if is_dataset(shard):
-                repair(shard)  # an interrupted save settled, its leftovers removed
+                if shard.name not in clean:
+                    repair(shard)  # an interrupted save settled, its leftovers removed
                 if VtDataset(shard).total_episodes > 0:
                     sources.append(shard)
         finally:
@@ -113,12 +114,13 @@ def _shard_sources(out: Path) -> list[Path]:
     return sources
 
 
-def merge_shards(out: Path) -> int:
+def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
     """Merge the finished episodes of ``out``'s shards after its own (the caller holds ``out``'s lock);
-    returns how many were merged. The shards are deleted once their episodes are in ``out``."""
+    returns how many were merged. The shards are deleted once their episodes are in ``out``. ``clean``:
+    the shards whose workers ended cleanly (not repaired first)."""
     from lerobot.datasets.aggregate import aggregate_datasets
 
-    sources = _shard_sources(out) if shards_root(out).exists() else []
+    sources = _shard_sources(out, clean) if shards_root(out).exists() else []
     if not sources:
         shutil.rmtree(shards_root(out), ignore_errors=True)
         return 0
@@ -135,7 +137,7 @@ def merge_shards(out: Path) -> int:
     _carry_files(out if own else None, sources, merging)
     before = VtDataset(out).total_episodes if own else 0
     merged = sum(VtDataset(s).total_episodes for s in sources)
-    problems = check_dataset(merging, decode=range(before, before + merged))  # out's own were sound
+    problems = _check_merged(merging, before + merged, range(before, before + merged))
     if problems:
         shutil.rmtree(merging)
         raise VtdataError(f"merging {shards_root(out)} into {out} gave an unsound dataset: {problems[0]}")
@@ -177,6 +179,33 @@ def fix_episode_file_indices(root: Path) -> int:
         os.replace(tmp, path)
         fixed += wrong
     return fixed
+
+
+def _check_merged(root: Path, episodes: int, merged: range) -> list[str]:
+    """Whether LeRobot loads the merged dataset with ``episodes`` episodes, vtdata reads a record for each,
+    and the first and last frame of each merged one decode at the offsets the merge gave them (the
+    shards' own frames were checked as they were saved)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    try:
+        ds = LeRobotDataset(f"vtdata/{root.name}", root=root, video_backend="pyav")
+        records = VtDataset(root).episodes()
+    except Exception as exc:  # whatever LeRobot raises
+        return [f"it does not load: {type(exc).__name__}: {str(exc).splitlines()[0][:300]}"]
+    if ds.num_episodes != episodes or len(records) != episodes:
+        return [f"{ds.num_episodes} episodes in LeRobot's metadata, {len(records)} records, {episodes} expected"]
+    problems = []
+    for e in merged:
+        start, end = (int(ds.meta.episodes[k][e]) for k in ("dataset_from_index", "dataset_to_index"))
+        for index in (start, end - 1):
+            try:
+                item = ds[index]
+            except Exception as exc:  # whatever the decoder raises
+                problems.append(f"episode {e}, frame {index}: {type(exc).__name__}: {str(exc)[:200]}")
+                continue
+            if int(item["episode_index"]) != e:
+                problems.append(f"frame {index} belongs to episode {int(item['episode_index'])}, not {e}")
+    return problems
 
 
 def _link(src: str | Path, dst: str | Path) -> None:
@@ -251,6 +280,7 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
     ]
     bar = tqdm(total=len(jobs), desc=f"record {config.task} x{workers}", unit="ep", disable=not progress)
     errors: list[str] = []
+    clean: set[str] = set()  # shards whose worker ended normally or on Ctrl-C, between saves
     interrupted = False
     try:
         for proc in procs:
@@ -270,6 +300,8 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
                 finished += 1
                 if kind == "error":
                     errors.append(second)
+                else:
+                    clean.add(Path(first).name)
     except KeyboardInterrupt:
         interrupted = True  # each worker keeps its finished episodes and drops the one it was on
         for proc in procs:
@@ -280,7 +312,7 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
             proc.join()
         bar.close()
         try:
-            merge_shards(config.out)  # every finished episode, also after an error or Ctrl-C
+            merge_shards(config.out, frozenset(clean))  # every finished episode, also after an error or Ctrl-C
         finally:
             recorder.close()
     if interrupted:
