@@ -14,6 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from teleop import demos
+from teleop.demos.explore import EXPLORE
 from teleop.env import EnvConfig, Frame, SimEnv
 from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
@@ -40,6 +41,8 @@ class RecordConfig:
         out: Dataset folder.
         seed: Base seed (>= 0); episode i of the dataset is simulated from (seed, i).
         failure_rate: Fraction of the episodes run in one of the task's failure modes, 0..1 (round(F x N) of them).
+        explore_rate: Fraction run in mode explore, 0..1 (of the others): the success demonstrator with the
+            wrist target wandering off its path and back (about 4 cm), for states near the demonstrations.
         exist: error, resume or overwrite when out is not empty.
         max_seconds: Longest episode [s]; a demonstrator still running then is cut.
         codec: Video codec: h264 (fast) or libsvtav1 (LeRobot's default).
@@ -53,6 +56,7 @@ class RecordConfig:
     out: Path = Path("data/push")
     seed: int = 0
     failure_rate: float = 0.25
+    explore_rate: float = 0.0
     exist: str = field(default="error", metadata={"choices": EXIST})
     max_seconds: float = 12.0
     codec: str = field(default="h264", metadata={"choices": VIDEO_CODECS})
@@ -69,6 +73,8 @@ class RecordConfig:
             raise VtdataError(f"--seed must be >= 0, got {self.seed}")
         if not 0.0 <= self.failure_rate <= 1.0:
             raise VtdataError(f"--failure-rate must be in [0, 1], got {self.failure_rate}")
+        if not 0.0 <= self.explore_rate <= 1.0:
+            raise VtdataError(f"--explore-rate must be in [0, 1], got {self.explore_rate}")
         if not (math.isfinite(self.max_seconds) and self.max_seconds > 0):
             raise VtdataError(f"--max-seconds must be a finite number > 0, got {self.max_seconds}")
         if self.codec not in VIDEO_CODECS:
@@ -113,14 +119,20 @@ def new_slots(base_seed: int, start: int, count: int, existing: Iterable[int]) -
     return slots
 
 
-def assign_modes(n: int, failure_rate: float, failure_modes: tuple[str, ...], seed: int) -> list[str]:
-    """round(F x n) failures, spread over the n episodes by ``seed``, cycling the failure modes."""
+def assign_modes(
+    n: int, failure_rate: float, failure_modes: tuple[str, ...], seed: int, explore_rate: float = 0.0
+) -> list[str]:
+    """round(F x n) failures, spread over the n episodes by ``seed``, cycling the failure modes; then
+    round(E x n) of the others (as many as there are) in mode ``explore``."""
     n_fail = round(failure_rate * n) if failure_modes else 0
     rng = np.random.default_rng(seed)
-    chosen = rng.permutation(n)[:n_fail]
+    order = rng.permutation(n)
+    chosen = order[:n_fail]
     modes = ["success"] * n
     for k, idx in enumerate(sorted(chosen)):
         modes[idx] = failure_modes[k % len(failure_modes)]
+    for idx in order[n_fail : n_fail + round(explore_rate * n)]:
+        modes[idx] = EXPLORE
     return modes
 
 
@@ -282,7 +294,8 @@ def plan_jobs(config: RecordConfig, recorder: Recorder) -> list[tuple[int, str]]
     with round(F x N) failure modes spread over them by the seed."""
     start = recorder.num_episodes
     slots = new_slots(config.seed, start, config.episodes, [r.seed for r in recorder.infos])
-    modes = assign_modes(config.episodes, config.failure_rate, demos.modes(config.task)[1:], config.seed + start)
+    failure_modes = demos.modes(config.task)[1:]
+    modes = assign_modes(config.episodes, config.failure_rate, failure_modes, config.seed + start, config.explore_rate)
     return list(zip(slots, modes, strict=True))
 
 

@@ -5,6 +5,11 @@ can only work if, among the states of a scene, latent distance to a goal grows w
 task objects (and the wrist) from where the goal shows them. Measured on recorded frames: per episode,
 the goal is its last frame (or a phase boundary); over the episode's frames, the Spearman rank
 correlation between the latent distance to the goal and the privileged distance to it.
+
+Recorded frames are the demonstrator's; a planner scores other states, those its candidates reach.
+:func:`candidate_ranking` measures the same on those: from each trial's start, the true simulator runs a
+batch of candidates drawn as CEM draws its first iteration, and the latent cost of each end state is
+ranked against its privileged distance to the trial's first subgoal.
 """
 
 from __future__ import annotations
@@ -78,3 +83,49 @@ def latent_ranking(root: Path, stride: int = 3) -> dict:
         "spearman_objects_and_wrist": mean("objects_and_wrist"),
         "per_episode": rows,
     }
+
+
+def candidate_ranking(root: Path, task: str, seeds: list[int], population: int = 36, horizon: int = 12) -> dict:
+    """Per trial seed (the paper protocol's start and first subgoal), the rank correlation between the
+    latent cost and the privileged distance of ``population`` candidates' end states, drawn from CEM's
+    initial distribution and run in the true simulator (the oracle planner). Returns the mean and the
+    per-seed values."""
+    import torch
+
+    from teleop.env import SimEnv
+    from vtdata.eval.observe import LiveEncoder
+    from vtdata.eval.plan import PlanEvalConfig, _cache_identity, make_planner, setup_trial
+    from vtdata.eval.planners import Goal, Observation
+    from vtdata.learning.cache import load_caches
+    from vtwm.cem import ActionScale, CEMConfig
+
+    cem = CEMConfig(population=population, horizon=horizon)
+    ds = VtDataset(root)
+    scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
+    latent_cfg = PlanEvalConfig(task=task, cem=cem)
+    oracle = make_planner("oracle", latent_cfg, root, scale)
+    privileged = make_planner("oracle", PlanEvalConfig(task=task, cem=cem, cost="privileged"), root, scale)
+    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)})
+    env = SimEnv(task, ds.env_config(render_tactile=False))
+    rows: list[dict] = []
+    try:
+        for seed in seeds:
+            demo = setup_trial(env, latent_cfg, seed)
+            env.restore(demo.start.state)
+            milestone = demo.subgoals[0]
+            assert milestone.frame.scene is not None
+            goal = Goal.of_frame(encoder.encode_scene(milestone.frame.scene), milestone.frame)
+            obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
+            g = torch.Generator().manual_seed(seed)
+            plans = (cem.init_std * torch.randn((population, horizon, 7), generator=g)).clamp(-cem.bound, cem.bound)
+            lat = oracle.batched_cost(obs, goal)(plans).numpy()
+            priv = privileged.batched_cost(obs, goal)(plans).numpy()
+            rows.append({"seed": seed, "phase": milestone.phase, "spearman": spearman(lat, priv),
+                         "best_privileged_m": float(priv.min()), "latent_pick_m": float(priv[int(np.argmin(lat))])})  # fmt: skip
+    finally:
+        env.close()
+        oracle.close()
+        privileged.close()
+    values = [r["spearman"] for r in rows if np.isfinite(r["spearman"])]
+    return {"encoder": cache_info(root)["identities"]["scene"], "spearman": float(np.mean(values)) if values else float("nan"),
+            "per_seed": rows}  # fmt: skip
