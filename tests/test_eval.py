@@ -187,6 +187,16 @@ def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
     }
 
 
+def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
+    from vtdata.eval.encoders import candidate_ranking
+
+    result = candidate_ranking(runs["data"], "push", [10000, 10001], population=6, horizon=2)
+    assert len(result["per_seed"]) == 2 and result["encoder"].startswith("conv_ae:scene:")
+    for row in result["per_seed"]:
+        assert -1.0 <= row["spearman"] <= 1.0 and row["phase"] == "contact"
+        assert row["latent_pick_m"] >= row["best_privileged_m"] > 0  # the latent's pick is at best the best
+
+
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):
     out = tmp_path / "rollouts.json"
     rrd = tmp_path / "rollouts.rrd"
