@@ -102,3 +102,77 @@ def test_worker_counts_are_checked():
         RecordConfig(workers=0)
     with pytest.raises(VtdataError, match="--view shows one simulation"):
         RecordConfig(workers=2, view=True)
+
+
+@pytest.fixture()
+def ray_cluster(tmp_path, monkeypatch):
+    """A real local Ray cluster on 127.0.0.1: a head and one more worker node, each one CPU, with token
+    authentication (a token made for the test); its tasks see FAIL_ONCE, so the first batch fails once
+    after saving an episode."""
+    import os
+    import secrets
+    import socket
+    import subprocess
+    import sys
+
+    import ray  # the `ray` extra, installed by scripts/setup.sh
+
+    from vtdata.collect.distributed import FAIL_ONCE
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    marker = tmp_path / "failed-once"
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(16)}
+    for key, value in auth.items():
+        monkeypatch.setenv(key, value)  # the driver (this process) uses the same token
+    env = {**os.environ, **auth, FAIL_ONCE: str(marker), "RAY_USAGE_STATS_ENABLED": "0"}
+    cli = str(Path(sys.executable).with_name("ray"))
+    common = ["--num-cpus", "1", "--disable-usage-stats"]
+    head = subprocess.run([cli, "start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port),
+                           "--include-dashboard", "false", *common], env=env, capture_output=True, text=True)  # fmt: skip
+    assert head.returncode == 0, head.stderr[-2000:]
+    try:
+        subprocess.run([cli, "start", "--address", f"127.0.0.1:{port}", "--node-ip-address", "127.0.0.1", *common],
+                       env=env, check=True, capture_output=True)  # fmt: skip
+        yield f"127.0.0.1:{port}", marker
+    finally:
+        ray.shutdown()
+        subprocess.run([cli, "stop", "--force"], env=env, capture_output=True)
+
+
+def test_ray_tasks_record_the_same_episodes_and_a_failed_task_is_retried(pair, ray_cluster, tmp_path):
+    import ray
+
+    address, marker = ray_cluster
+    out = tmp_path / "on_ray"
+    record(_config(out, 1, ray=address, ray_batch=2), progress=False)
+    assert marker.is_file()  # a task failed once (after saving an episode) and its retry finished the shard
+    assert len(ray.nodes()) == 2
+    one, cluster = VtDataset(pair[0]), VtDataset(out)
+    assert cluster.episodes() == one.episodes()
+    keys = [k for k, f in one.features.items() if f["dtype"] != "video"]
+    a, b = one.read_columns(keys), cluster.read_columns(keys)
+    for key in keys:
+        assert np.array_equal(np.stack(list(a[key])), np.stack(list(b[key]))), key
+    for e in range(one.total_episodes):
+        assert np.array_equal(one.episode(e, [schema.SCENE_KEY]).videos[schema.SCENE_KEY],
+                              cluster.episode(e, [schema.SCENE_KEY]).videos[schema.SCENE_KEY])  # fmt: skip
+    assert check_dataset(out) == [] and not pending(out)
+
+
+def test_ray_without_ray_installed_or_with_workers_is_one_clear_error(monkeypatch, tmp_path):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray":
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(VtdataError, match=r"pip install 'vtdata\[ray\]'"):
+        record(_config(tmp_path / "x", 1, ray="local"), progress=False)
+    with pytest.raises(VtdataError, match="give one of them"):
+        RecordConfig(workers=2, ray="auto")

@@ -13,7 +13,12 @@ from vtdata.collect.record import RecordConfig
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "Record scripted demonstrations (with failures, on purpose) into a LeRobot v3 dataset."
-    add_fields(parser, RecordConfig, skip=("exist",))
+    add_fields(parser, RecordConfig, skip=("exist", "ray"))
+    parser.add_argument(
+        "--ray", nargs="?", const="auto", default=None, metavar="ADDRESS",
+        help="record as Ray tasks on the Ray cluster at ADDRESS (alone: auto, the cluster this machine is in; "
+        "local: one started for the run); needs pip install 'vtdata[ray]' and storage every node sees",
+    )  # fmt: skip
     size = f"{TactileConfig.height}x{TactileConfig.width}"
     parser.add_argument(
         "--tactile-size", type=tactile_size, default=None, help=f"tactile image HEIGHTxWIDTH [px] (default: {size})"

@@ -49,6 +49,9 @@ class RecordConfig:
         raw_log: Also write each episode's streams, at their own rates, to out/raw/episode_NNNNNN.mcap.
         view: Stream the recording live to the Rerun viewer.
         workers: Processes simulating episodes at once (auto: one per core); the dataset is the same as with 1.
+        ray: Record as Ray tasks on the cluster at this address (auto: the one this machine is in; local: a
+            cluster started for the run); the output must be on storage every node sees.
+        ray_batch: Episodes per Ray task (each task records one shard; a failed one is retried).
     """
 
     task: str = "push"
@@ -63,6 +66,8 @@ class RecordConfig:
     raw_log: bool = False
     view: bool = False
     workers: int = field(default=1, metadata={"parse": lambda text: worker_count(text)})
+    ray: str | None = None
+    ray_batch: int = 4
 
     def __post_init__(self) -> None:
         if self.task not in task_names():
@@ -83,8 +88,12 @@ class RecordConfig:
             raise VtdataError(f"exist must be one of {', '.join(EXIST)}, got {self.exist!r}")
         if self.workers < 1:
             raise VtdataError(f"--workers must be >= 1 or auto, got {self.workers}")
-        if self.workers > 1 and self.view:
-            raise VtdataError("--view shows one simulation; drop it or use --workers 1")
+        if (self.workers > 1 or self.ray) and self.view:
+            raise VtdataError("--view shows one simulation; drop it, or drop --workers / --ray")
+        if self.workers > 1 and self.ray:
+            raise VtdataError("--workers and --ray both spread the episodes: give one of them")
+        if self.ray_batch < 1:
+            raise VtdataError(f"--ray-batch must be >= 1, got {self.ray_batch}")
         self.out = Path(self.out)
 
 
@@ -265,6 +274,10 @@ def record(
 
     finish_pending(config.out, config.exist)  # what an interrupted `--workers` recording left
     check_output(config.out, config.exist)
+    if config.ray:
+        from vtdata.collect.distributed import record_ray
+
+        return record_ray(config, env_config, progress)
     if config.workers > 1:
         return record_parallel(config, env_config, progress)
     env = SimEnv(config.task, env_config)
