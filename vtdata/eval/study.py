@@ -58,6 +58,7 @@ class StudyConfig:
         iterations: CEM iterations.
         horizon: CEM horizon in 6 Hz steps.
         threads: Physics threads of the oracle.
+        workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
     """
 
@@ -79,6 +80,7 @@ class StudyConfig:
     iterations: int = 10
     horizon: int = 12
     threads: int = 2
+    workers: int = 1
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -94,8 +96,8 @@ class StudyConfig:
 
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
-        if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps) < 1:
-            raise VtdataError("episodes, held_out_episodes, trials, wm_steps and encoder_steps must be >= 1")
+        if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
+            raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
         self.out = Path(self.out)
 
 
@@ -143,7 +145,7 @@ class Study:
         if have >= episodes:
             return False
         exist = "resume" if have else ("overwrite" if root.exists() else "error")
-        cfg = RecordConfig(task=task, episodes=episodes - have, out=root, seed=self.cfg.seed, failure_rate=self.cfg.failure_rate, exist=exist, max_seconds=40.0)  # fmt: skip
+        cfg = RecordConfig(task=task, episodes=episodes - have, out=root, seed=self.cfg.seed, failure_rate=self.cfg.failure_rate, exist=exist, max_seconds=40.0, workers=self.cfg.workers)  # fmt: skip
         record(cfg, progress=self.progress)
         return True
 
@@ -230,7 +232,8 @@ class Study:
         if path.is_file():
             return False
         cem = CEMConfig(population=self.cfg.population, iterations=self.cfg.iterations, horizon=self.cfg.horizon)
-        cfg = PlanEvalConfig(task=task, trials=self.cfg.trials, protocol="paper", cem=cem, threads=self.cfg.threads)
+        cfg = PlanEvalConfig(task=task, trials=self.cfg.trials, protocol="paper", cem=cem, threads=self.cfg.threads,
+                             workers=self.cfg.workers)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = (
             planner
