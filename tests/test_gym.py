@@ -58,3 +58,22 @@ def test_bad_settings_are_named():
         VtdataEnv("push", render_mode="human")
     with pytest.raises(ValueError, match="max_seconds must be > 0"):
         VtdataEnv("push", max_seconds=0)
+
+
+@pytest.mark.parametrize("vector", ["sync", "async"])
+def test_vector_envs_step_batches_of_the_same_episodes(vector):
+    def make():
+        return gymnasium.make("vtdata.envs:vtdata/Push-v0", max_seconds=0.2)  # a spawned worker imports it
+
+    cls = gymnasium.vector.SyncVectorEnv if vector == "sync" else gymnasium.vector.AsyncVectorEnv
+    kwargs = {} if vector == "sync" else {"context": "spawn"}
+    envs = cls([make, make], **kwargs)
+    obs, _ = envs.reset(seed=[5, 6])
+    assert obs[schema.SCENE_KEY].shape == (2, 192, 320, 3) and obs[schema.STATE_KEY].shape == (2, 31)
+    single = gymnasium.make("vtdata/Push-v0")
+    first, _ = single.reset(seed=6)
+    np.testing.assert_allclose(obs[schema.STATE_KEY][1], first[schema.STATE_KEY], atol=1e-6)
+    step = envs.step(np.tile([0, 0, 0, 1, 0, 0, 0, 0], (2, 1)).astype(np.float32))
+    assert step[1].shape == (2,) and step[2].shape == (2,) and "is_success" in step[4]
+    envs.close()
+    single.close()
