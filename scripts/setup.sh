@@ -36,11 +36,11 @@ if [ ! -x "$VENV/bin/python" ] || ! is_py312 "$VENV/bin/python"; then
 fi
 
 STAMP="$VENV/.vtdata-installed"
-WANT="$(cat "$ROOT/pyproject.toml" | sha256sum | cut -d' ' -f1)"
+WANT="$(cat "$ROOT/pyproject.toml" "$ROOT/plugins/lerobot_env_vtdata/pyproject.toml" | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   echo "setup: installing vtdata and its dependencies (first time: a few minutes)" >&2
   "$VENV/bin/python" -m pip install -q --upgrade pip >&2
-  "$VENV/bin/python" -m pip install -q -e "$ROOT[dev,ray]" >&2
+  "$VENV/bin/python" -m pip install -q -e "$ROOT[dev,ray,train]" -e "$ROOT/plugins/lerobot_env_vtdata" >&2
   echo "$WANT" > "$STAMP"
 fi
 

@@ -1,0 +1,70 @@
+"""The LeRobot env plugin (``lerobot_env_vtdata``, installed by the set-up): ``--env.type=vtdata``, every
+feature a policy was trained on reaching it, and ``lerobot-train`` -> ``lerobot-eval`` in our simulator."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from vtdata.collect.record import RecordConfig, record
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
+
+
+def _vtdata_env_config(**kwargs):
+    from lerobot.envs.configs import EnvConfig
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()  # what lerobot-eval / lerobot-train do at start
+    return EnvConfig.get_choice_class("vtdata")(**kwargs)
+
+
+def test_every_dataset_feature_reaches_the_policy_through_lerobots_env_path(tmp_path):
+    from lerobot.envs.utils import preprocess_observation
+
+    out = tmp_path / "ds"
+    record(RecordConfig(task="push", episodes=1, out=out, max_seconds=0.2, failure_rate=0.0), progress=False)
+    features = VtDataset(out).features
+    cfg = _vtdata_env_config(task="push", episode_length=5)
+    assert cfg.gym_id == "vtdata/Push-v0"
+    envs = cfg.create_envs(n_envs=2, use_async_envs=False)["vtdata"][0]
+    obs, _ = envs.reset(seed=[1, 2])
+    pre, _ = cfg.get_env_processors()
+    batch = pre(preprocess_observation(obs))  # as lerobot_eval.rollout does
+    wanted = [k for k in features if k.startswith("observation.")]
+    assert set(wanted) <= set(batch), set(wanted) - set(batch)
+    for key in wanted:
+        shape = tuple(features[key]["shape"])
+        if features[key]["dtype"] == "video":  # channel first in [0, 1], as LeRobot's loader gives them
+            shape = (shape[2], shape[0], shape[1])
+        assert tuple(batch[key].shape) == (2, *shape), key
+    assert float(batch[schema.FORCE_KEY].abs().sum()) == float(np.abs(obs["robot_state"]["tactile_force"]).sum())
+    envs.close()
+
+
+def test_lerobot_train_then_lerobot_eval_run_a_policy_in_the_vtdata_simulator(tmp_path):
+    data = tmp_path / "push"
+    record(RecordConfig(task="push", episodes=2, out=data, max_seconds=2.0, failure_rate=0.0), progress=False)
+    bin_dir = Path(sys.executable).parent
+    train = [str(bin_dir / "lerobot-train"), "--dataset.repo_id=vtdata/push", f"--dataset.root={data}",
+             "--dataset.video_backend=pyav", "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
+             "--policy.pretrained_backbone_weights=null", "--policy.chunk_size=5", "--policy.n_action_steps=5",
+             "--steps=2", "--batch_size=2", f"--output_dir={tmp_path / 'run'}", "--wandb.enable=false",
+             "--save_freq=2", "--num_workers=0"]  # fmt: skip
+    result = subprocess.run(train, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    policy = tmp_path / "run" / "checkpoints" / "last" / "pretrained_model"
+    inputs = json.loads((policy / "config.json").read_text())["input_features"]
+    assert schema.FORCE_KEY in inputs and schema.tactile_key("index") in inputs
+    evaluate = [str(bin_dir / "lerobot-eval"), f"--policy.path={policy}", "--policy.device=cpu", "--env.type=vtdata",
+                "--env.task=push", "--env.episode_length=10", "--eval.n_episodes=2", "--eval.batch_size=2",
+                f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
+    result = subprocess.run(evaluate, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    overall = info.get("overall", info)
+    assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
