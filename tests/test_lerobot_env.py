@@ -9,10 +9,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from vtdata.collect.record import RecordConfig, record
 from vtdata.dataset import schema
 from vtdata.dataset.reader import VtDataset
+
+BIN = Path(sys.executable).parent
 
 
 def _vtdata_env_config(**kwargs):
@@ -46,21 +49,26 @@ def test_every_dataset_feature_reaches_the_policy_through_lerobots_env_path(tmp_
     envs.close()
 
 
-def test_lerobot_train_then_lerobot_eval_run_a_policy_in_the_vtdata_simulator(tmp_path):
-    data = tmp_path / "push"
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    """An ACT policy trained for 2 steps by lerobot-train on a 2-episode push recording."""
+    root = tmp_path_factory.mktemp("lerobot")
+    data = root / "push"
     record(RecordConfig(task="push", episodes=2, out=data, max_seconds=2.0, failure_rate=0.0), progress=False)
-    bin_dir = Path(sys.executable).parent
-    train = [str(bin_dir / "lerobot-train"), "--dataset.repo_id=vtdata/push", f"--dataset.root={data}",
+    train = [str(BIN / "lerobot-train"), "--dataset.repo_id=vtdata/push", f"--dataset.root={data}",
              "--dataset.video_backend=pyav", "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
              "--policy.pretrained_backbone_weights=null", "--policy.chunk_size=5", "--policy.n_action_steps=5",
-             "--steps=2", "--batch_size=2", f"--output_dir={tmp_path / 'run'}", "--wandb.enable=false",
+             "--steps=2", "--batch_size=2", f"--output_dir={root / 'run'}", "--wandb.enable=false",
              "--save_freq=2", "--num_workers=0"]  # fmt: skip
     result = subprocess.run(train, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
-    policy = tmp_path / "run" / "checkpoints" / "last" / "pretrained_model"
-    inputs = json.loads((policy / "config.json").read_text())["input_features"]
+    return root / "run" / "checkpoints" / "last" / "pretrained_model"
+
+
+def test_lerobot_train_then_lerobot_eval_run_a_policy_in_the_vtdata_simulator(trained, tmp_path):
+    inputs = json.loads((trained / "config.json").read_text())["input_features"]
     assert schema.FORCE_KEY in inputs and schema.tactile_key("index") in inputs
-    evaluate = [str(bin_dir / "lerobot-eval"), f"--policy.path={policy}", "--policy.device=cpu", "--env.type=vtdata",
+    evaluate = [str(BIN / "lerobot-eval"), f"--policy.path={trained}", "--policy.device=cpu", "--env.type=vtdata",
                 "--env.task=push", "--env.episode_length=10", "--eval.n_episodes=2", "--eval.batch_size=2",
                 f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
     result = subprocess.run(evaluate, capture_output=True, text=True, timeout=600)
@@ -68,3 +76,22 @@ def test_lerobot_train_then_lerobot_eval_run_a_policy_in_the_vtdata_simulator(tm
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     overall = info.get("overall", info)
     assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
+
+
+def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, capsys):
+    from vtdata.cli import main as cli_main
+
+    out = tmp_path / "report.json"
+    argv = ["eval-policy", "--task", "push", "--policy", str(trained), str(trained.parent.parent / "000002" / "pretrained_model"),
+            "--episodes", "2", "--episode-length", "5", "--workers", "2", "--out", str(out)]  # fmt: skip
+    assert cli_main(argv) == 0
+    report = json.loads(out.read_text())
+    assert set(report["models"]) == {"run/last", "run/000002"} and "run/last vs run/000002" in report["paired"]
+    for model in report["models"].values():
+        assert [r["seed"] for r in model["per_episode"]] == [20000, 20001]
+        lo, hi = model["ci95"]
+        assert 0.0 <= lo <= model["success_rate"] <= hi <= 1.0
+    assert "| 20001 |" in out.with_suffix(".md").read_text()
+    capsys.readouterr()
+    assert cli_main(["eval-policy", "--task", "push", "--policy", str(tmp_path)]) == 2
+    assert "no config.json" in capsys.readouterr().err

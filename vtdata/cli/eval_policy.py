@@ -1,0 +1,30 @@
+"""``vtdata eval-policy``: LeRobot policies in the vtdata simulator; success rates with 95 % intervals."""
+
+from __future__ import annotations
+
+import argparse
+
+from vtdata.cli.fields import add_fields, from_args
+from vtdata.eval.policy import PolicyEvalConfig
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Run LeRobot policies (pretrained_model folders from lerobot-train) in the vtdata simulator over the same "
+        "seeded episodes; writes OUT (JSON) and OUT.md (success rates with Wilson 95 %% intervals, per seed)."
+    )
+    add_fields(parser, PolicyEvalConfig, required=("policy",))
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vtdata.eval.policy import evaluate_policies
+
+    cfg = from_args(PolicyEvalConfig, args)
+    report = evaluate_policies(cfg)
+    print(cfg.out.with_suffix(".md").read_text(), end="")
+    for name, m in report["models"].items():
+        lo, hi = m["ci95"]
+        print(f"{name}: {m['successes']}/{cfg.episodes} successful [{lo:.2f}, {hi:.2f}]")
+    print(f"Wrote {cfg.out} and {cfg.out.with_suffix('.md')}")
+    return 0
