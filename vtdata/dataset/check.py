@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,14 +51,9 @@ def summarize(root: Path) -> dict[str, Any]:
     }
 
 
-def check_dataset(root: Path, decode: Sequence[int] | None = None) -> list[str]:
+def check_dataset(root: Path) -> list[str]:
     """Every problem found, one line each (empty: LeRobot loads the dataset, every episode's rows and
-    video frames are there and decode, the counts agree and vtdata's metadata is complete).
-
-    Args:
-        decode: The episodes whose rows and videos are read whole (default: all; the rest are checked
-            through the metadata only).
-    """
+    video frames are there and decode, the counts agree and vtdata's metadata is complete)."""
     problems: list[str] = []
     try:
         ds = VtDataset(root)
@@ -87,9 +81,8 @@ def check_dataset(root: Path, decode: Sequence[int] | None = None) -> list[str]:
     missing = [f for f in ds.fingers if f not in ds.backgrounds and ds.recording.source == "sim"]
     if missing:
         problems.append(f"no tactile background for {', '.join(missing)}")
-    chosen = None if decode is None else set(decode)
     for record in records:
-        if record.index >= ds.total_episodes or (chosen is not None and record.index not in chosen):
+        if record.index >= ds.total_episodes:
             continue
         try:
             episode = ds.episode(record.index)

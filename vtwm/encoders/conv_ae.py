@@ -114,21 +114,29 @@ class ConvAutoencoder(nn.Module):
     def reconstruction_loss(self, frames: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
         """Mean squared error of the reconstruction; with ``weights`` ``(B, h, w)`` at ``input_hw``, each
         pixel's error weighted (normalized by the mean weight)."""
-        x = self._prepare(frames)
-        err = (self._reconstruct(self.encode(frames)) - x) ** 2  # (B, 3, h, w)
-        if weights is None:
-            return err.mean()
-        w = weights[:, None]
-        return (err * w).mean() / w.mean()
+        return self.losses(frames, weights)[0]
 
-    def metric_loss(self, frames: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
-        """How far the latent distances between the frames of a batch are from their states' distances
-        ``states (B, K)`` (each set of distances scaled to a mean of 1): 0 when latent L2 ranks every
-        pair as the states do, so a planner's latent cost follows the task objects."""
-        z = self.encode(frames).flatten(1)  # (B, S * D)
-        d_lat = torch.pdist(z)  # (B (B - 1) / 2,)
+    def losses(
+        self, frames: torch.Tensor, weights: torch.Tensor | None = None, states: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """:meth:`reconstruction_loss`, and with ``states`` ``(B, K)`` the distance-matching loss: how far
+        the latent distances between the frames of the batch are from their states' distances (each set
+        scaled to a mean of 1; 0 when latent L2 ranks every pair as the states do, so a planner's latent
+        cost follows the task objects). The batch is encoded once for both."""
+        x = self._prepare(frames)
+        tokens = self.encode(frames)  # (B, S, D)
+        err = (self._reconstruct(tokens) - x) ** 2  # (B, 3, h, w)
+        if weights is None:
+            recon = err.mean()
+        else:
+            w = weights[:, None]
+            recon = (err * w).mean() / w.mean()
+        if states is None:
+            return recon, None
+        d_lat = torch.pdist(tokens.flatten(1))  # (B (B - 1) / 2,)
         d_state = torch.pdist(states.float())
-        return ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
+        metric = ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
+        return recon, metric
 
     def save(self, path: Path) -> None:
         torch.save({"config": asdict(self.config), "name": self.name, "state": self.state_dict()}, path)
@@ -161,8 +169,8 @@ def train_autoencoder(
     metric_weight: float = 1.0,
 ) -> list[float]:
     """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
-    ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the :meth:`metric_loss`
-    added with ``metric_weight``; returns the loss per step (tqdm progress)."""
+    ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the
+    distance-matching loss of :meth:`losses` added with ``metric_weight``; returns the loss per step (tqdm progress)."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
     g = torch.Generator().manual_seed(seed)
@@ -178,9 +186,10 @@ def train_autoencoder(
         idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
-        loss = model.reconstruction_loss(data[idx], weight_map[idx] if weight_map is not None else None)
-        if state_vec is not None and len(idx) > 2:
-            loss = loss + metric_weight * model.metric_loss(data[idx], state_vec[idx])
+        batch_states = state_vec[idx] if state_vec is not None and len(idx) > 2 else None
+        loss, metric = model.losses(data[idx], weight_map[idx] if weight_map is not None else None, batch_states)
+        if metric is not None:
+            loss = loss + metric_weight * metric
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
