@@ -183,9 +183,13 @@ class SimEnv:
         return self._observe([self._sense()])
 
     def step(self, action: Action | np.ndarray) -> Frame:
-        """Apply one control step's action and return the next frame."""
-        if not isinstance(action, Action):
-            action = Action.from_array(action)
+        """Apply one control step's action and return the next frame.
+
+        The action runs at float32 precision (an :class:`Action` through :meth:`Action.to_array`), as a
+        LeRobot dataset stores it, so the stored actions of a recorded episode replay it exactly.
+        """
+        values = action.to_array() if isinstance(action, Action) else np.asarray(action, dtype=np.float32)
+        action = Action.from_array(values)
         cfg = self.config
         t0 = time.perf_counter()
         self.wrist.apply_delta(action.dpos, action.dquat)

@@ -64,7 +64,8 @@ def _arm_and_object(n, h=24, w=32, seed=0):
     return frames, states
 
 
-def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matters():
+@pytest.mark.parametrize("metric_loss", ["linear", "rank"])
+def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matters(metric_loss):
     """On frames it was not trained on, latent L2 ranks pairs by the small object's displacement, not by
     the big distractor's, once trained with the distance-matching loss; plain reconstruction does not."""
     from vtdata.eval.encoders import spearman
@@ -73,7 +74,7 @@ def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matter
     unseen, unseen_states = _arm_and_object(32, seed=1)
     d_state = torch.pdist(torch.from_numpy(unseen_states)).numpy()
     rank = {}
-    for name, extra in (("pixels", {}), ("metric", {"states": states, "metric_weight": 1.0})):
+    for name, extra in (("pixels", {}), ("metric", {"states": states, "metric_weight": 1.0, "metric_loss": metric_loss})):
         torch.manual_seed(0)
         ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=8, levels=3), "scene")
         history = train_autoencoder(ae, frames, steps=500, batch_size=32, lr=3e-3, **extra)
@@ -81,6 +82,24 @@ def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matter
         with torch.no_grad():
             rank[name] = spearman(torch.pdist(ae.encode(torch.from_numpy(unseen)).flatten(1)).numpy(), d_state)
     assert rank["metric"] > 0.5 and rank["metric"] > rank["pixels"] + 0.3, rank
+
+
+def test_the_ranking_and_log_losses_read_only_the_order_and_ratios_of_distances():
+    from vtwm.encoders.conv_ae import triplet_ranking_loss
+
+    g = torch.Generator().manual_seed(0)
+    states = torch.rand((24, 6), generator=g)
+    same_order = triplet_ranking_loss(3.0 * states, states)
+    shuffled = triplet_ranking_loss(states[torch.randperm(24, generator=g)], states)
+    assert same_order < 0.1 * shuffled  # latents ordered as the states are cost (almost) nothing
+    assert torch.isclose(triplet_ranking_loss(10.0 * states, states), same_order)  # the latent scale is free
+    ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=8, levels=3), "scene")
+    frames = torch.from_numpy(_arm_and_object(8)[0])
+    for loss in ("log",):  # state units do not matter either (beyond the 2 mm floor)
+        metric = [ae.losses(frames, None, k * states[:8], loss)[1] for k in (1.0, 100.0)]
+        torch.testing.assert_close(metric[0], metric[1], rtol=1e-3, atol=1e-5)
+    with pytest.raises(VtwmError, match="Valid: linear, log, rank"):
+        ae.losses(frames, None, states[:8], "cosine")
 
 
 def test_bad_settings_and_missing_weights_are_clear(tmp_path):

@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "view": ("view", "show episodes in Rerun"),
     "convert": ("convert", "convert raw MCAP logs into a LeRobot dataset"),
     "import-rig": ("import_rig", "import real-rig ROS 2 MCAP recordings"),
+    "replay": ("replay", "replay an episode's stored actions and compare it with the recording"),
     "upgrade": ("upgrade", "rewrite a dataset of an earlier vtdata into the current layout"),
     "repair": ("repair", "undo an interrupted episode save and check the dataset"),
     "train-encoder": ("train_encoder", "train the offline encoders"),

@@ -20,6 +20,7 @@ from vtwm.encoders.base import FrameDecoder, FrameEncoder
 logger = logging.getLogger(__name__)
 
 OBJECTIVES = ("pixels", "objects", "metric")
+METRIC_LOSSES = ("linear", "log", "rank")  # as vtwm.encoders.conv_ae.METRIC_LOSSES (not imported: torch)
 PAIR_GAP = 5  # frames between the two tactile images Sparsh reads (0.17 s at 30 Hz)
 VISION_SPECS = "ae, cosmos:FOLDER_OR_HUB_ID"
 TACTILE_SPECS = "ae, sparsh:FOLDER_OR_HUB_ID"
@@ -44,6 +45,9 @@ class EncoderTrainConfig:
             the encoder still sees pixels only), so a latent cost ranks states by where the objects are.
         object_weight: Extra weight at the objects' and the hand's centres with objectives objects, metric.
         metric_weight: Weight of the distance-matching loss with objective metric.
+        metric_loss: linear (distances scaled to a mean of 1 compared: far pairs dominate) or log (their
+            logarithms compared: near pairs count as much) or rank (linear, and which of two frames is
+            nearer a third ordered as their states are: how CEM ranks candidates against a goal).
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -55,6 +59,7 @@ class EncoderTrainConfig:
     objective: str = field(default="pixels", metadata={"choices": OBJECTIVES})
     object_weight: float = 20.0
     metric_weight: float = 1.0
+    metric_loss: str = field(default="linear", metadata={"choices": METRIC_LOSSES})
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -63,6 +68,8 @@ class EncoderTrainConfig:
             raise VtdataError(f"--object-weight must be >= 0, got {self.object_weight}")
         if not self.metric_weight >= 0:  # also nan
             raise VtdataError(f"--metric-weight must be >= 0, got {self.metric_weight}")
+        if self.metric_loss not in METRIC_LOSSES:
+            raise VtdataError(f"Unknown --metric-loss {self.metric_loss!r}. Valid: {', '.join(METRIC_LOSSES)}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
         if self.steps < 1 or self.every < 1:
@@ -107,7 +114,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         state = np.stack(states) if name == "scene" and states else None
         history = train_autoencoder(
             ae, np.stack(frames), config.steps, seed=config.seed, weights=weight, states=state,
-            metric_weight=config.metric_weight,
+            metric_weight=config.metric_weight, metric_loss=config.metric_loss,
         )  # fmt: skip
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
         paths[name] = [ds.encoder_path(name) for ds in datasets]

@@ -25,6 +25,11 @@ from vtwm.weights import load_weights, require_keys
 
 logger = logging.getLogger(__name__)
 
+METRIC_LOSSES = ("linear", "log", "rank")
+RANK_MIN_GAP = 0.01  # [state units, m]: triplets whose two distances differ by less are not ranked
+RANK_TEMPERATURE = 0.05  # of the mean latent distance: the logistic ranking loss's scale
+LOG_MIN_DISTANCE = 2e-3  # [state units, m]: closer pairs are left out of the log loss
+
 
 @dataclass
 class ConvAEConfig:
@@ -117,12 +122,24 @@ class ConvAutoencoder(nn.Module):
         return self.losses(frames, weights)[0]
 
     def losses(
-        self, frames: torch.Tensor, weights: torch.Tensor | None = None, states: torch.Tensor | None = None
+        self,
+        frames: torch.Tensor,
+        weights: torch.Tensor | None = None,
+        states: torch.Tensor | None = None,
+        metric_loss: str = "linear",
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """:meth:`reconstruction_loss`, and with ``states`` ``(B, K)`` the distance-matching loss: how far
-        the latent distances between the frames of the batch are from their states' distances (each set
-        scaled to a mean of 1; 0 when latent L2 ranks every pair as the states do, so a planner's latent
-        cost follows the task objects). The batch is encoded once for both."""
+        the latent distances between the frames of the batch are from their states' distances, 0 when
+        latent L2 is proportional to state distance over every pair (so a planner's latent cost follows
+        the task objects). The batch is encoded once for both.
+
+        ``metric_loss``: ``linear`` compares the distances each scaled to a mean of 1 (far pairs dominate);
+        ``log`` compares their logarithms up to one shared offset (the variance of the log ratio), so a
+        2 cm pair counts as much as a 40 cm one; ``rank`` adds to ``linear`` the
+        :func:`triplet_ranking_loss`, the order of two frames' distances to a third, as a planner
+        ranks candidates against a goal."""
+        if metric_loss not in METRIC_LOSSES:
+            raise VtwmError(f"Unknown metric_loss {metric_loss!r}. Valid: {', '.join(METRIC_LOSSES)}")
         x = self._prepare(frames)
         tokens = self.encode(frames)  # (B, S, D)
         err = (self._reconstruct(tokens) - x) ** 2  # (B, 3, h, w)
@@ -135,8 +152,16 @@ class ConvAutoencoder(nn.Module):
             return recon, None
         d_lat = torch.pdist(tokens.flatten(1))  # (B (B - 1) / 2,)
         d_state = torch.pdist(states.float())
-        metric = ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
-        return recon, metric
+        linear = ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
+        if metric_loss == "linear":
+            return recon, linear
+        if metric_loss == "rank":
+            return recon, linear + triplet_ranking_loss(tokens.flatten(1), states.float())
+        keep = d_state > LOG_MIN_DISTANCE  # pairs of (nearly) the same state have no log distance
+        if not bool(keep.any()):
+            return recon, torch.zeros((), device=tokens.device)
+        ratio = torch.log(d_lat[keep].clamp_min(1e-6)) - torch.log(d_state[keep])  # (pairs,)
+        return recon, ((ratio - ratio.mean()) ** 2).mean()
 
     def save(self, path: Path) -> None:
         torch.save({"config": asdict(self.config), "name": self.name, "state": self.state_dict()}, path)
@@ -157,6 +182,22 @@ class ConvAutoencoder(nn.Module):
         return model.eval()
 
 
+def triplet_ranking_loss(latents: torch.Tensor, states: torch.Tensor) -> torch.Tensor:
+    """Which of two frames is nearer a third, as a planner ranks candidates against a goal: over every
+    triplet (anchor a, frames i, j) of the batch whose state distances to a differ by more than
+    ``RANK_MIN_GAP``, the logistic loss of ordering the latent distances the same way (scaled by the
+    mean latent distance, so only the order counts). ``latents`` ``(B, F)``, ``states`` ``(B, K)``."""
+    d_lat = torch.cdist(latents, latents)  # (B, B)
+    d_state = torch.cdist(states, states)
+    gap_lat = d_lat[:, :, None] - d_lat[:, None, :]  # (B, B, B): d(a, i) - d(a, j)
+    gap_state = d_state[:, :, None] - d_state[:, None, :]
+    keep = gap_state.abs() > RANK_MIN_GAP
+    if not bool(keep.any()):
+        return torch.zeros((), device=latents.device)
+    scale = RANK_TEMPERATURE * d_lat.sum() / max(len(latents) * (len(latents) - 1), 1)
+    return F.softplus(-torch.sign(gap_state[keep]) * gap_lat[keep] / scale.clamp_min(1e-8)).mean()
+
+
 def train_autoencoder(
     model: ConvAutoencoder,
     frames: np.ndarray,
@@ -167,10 +208,11 @@ def train_autoencoder(
     weights: np.ndarray | None = None,
     states: np.ndarray | None = None,
     metric_weight: float = 1.0,
+    metric_loss: str = "linear",
 ) -> list[float]:
     """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
     ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the
-    distance-matching loss of :meth:`losses` added with ``metric_weight``; returns the loss per step (tqdm progress)."""
+    distance-matching loss of :meth:`losses` (``metric_loss``) added with ``metric_weight``; returns the loss per step (tqdm progress)."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
     g = torch.Generator().manual_seed(seed)
@@ -187,7 +229,9 @@ def train_autoencoder(
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
         batch_states = state_vec[idx] if state_vec is not None and len(idx) > 2 else None
-        loss, metric = model.losses(data[idx], weight_map[idx] if weight_map is not None else None, batch_states)
+        loss, metric = model.losses(
+            data[idx], weight_map[idx] if weight_map is not None else None, batch_states, metric_loss
+        )
         if metric is not None:
             loss = loss + metric_weight * metric
         opt.zero_grad(set_to_none=True)
