@@ -35,6 +35,11 @@ def test_gymnasiums_checker_passes_and_spaces_are_the_datasets():
         steps += 1
         assert reward == float(info["is_success"])
     assert truncated and not terminated and steps == 15  # 0.5 s at 30 Hz, nothing done
+    assert env.unwrapped.episode_lengths == {3: 15}  # what eval-policy reports as the episode's length
+    env.reset()  # an episode without a seed is not one of the evaluation's
+    for _ in range(15):
+        env.step(np.array([0, 0, 0, 1, 0, 0, 0, 0], np.float32))
+    assert env.unwrapped.episode_lengths == {3: 15}
     env.close()
 
 

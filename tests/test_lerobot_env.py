@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -83,7 +84,7 @@ def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, 
 
     out = tmp_path / "report.json"
     argv = ["eval-policy", "--task", "push", "--policy", str(trained), str(trained.parent.parent / "000002" / "pretrained_model"),
-            "--episodes", "2", "--episode-length", "5", "--workers", "2", "--out", str(out)]  # fmt: skip
+            "--episodes", "2", "--episode-length", "5", "--workers", "2", "--videos", "1", "--out", str(out)]  # fmt: skip
     assert cli_main(argv) == 0
     report = json.loads(out.read_text())
     assert set(report["models"]) == {"run/last", "run/000002"} and "run/last vs run/000002" in report["paired"]
@@ -91,7 +92,12 @@ def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, 
         assert [r["seed"] for r in model["per_episode"]] == [20000, 20001]
         lo, hi = model["ci95"]
         assert 0.0 <= lo <= model["success_rate"] <= hi <= 1.0
-    assert "| 20001 |" in out.with_suffix(".md").read_text()
+        assert [r["length"] for r in model["per_episode"]] == [5, 5] and model["mean_length"] == 5  # cut at 5
+        (video,) = model["videos"]  # --videos 1: LeRobot's rollout video, of the scene camera
+        assert Path(video).stat().st_size > 1000
+    assert "| 20001 | no (5) | no (5) |" in out.with_suffix(".md").read_text()
+    png = cv2.imread(str(out.with_suffix(".png")))
+    assert png is not None and png.shape[2] == 3 and (png < 128).any()  # bars, whiskers and labels drawn
     capsys.readouterr()
     assert cli_main(["eval-policy", "--task", "push", "--policy", str(tmp_path)]) == 2
     assert "no config.json" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from vtdata.cli.fields import add_fields, from_args
 from vtdata.eval.policy import PolicyEvalConfig
@@ -11,7 +12,9 @@ from vtdata.eval.policy import PolicyEvalConfig
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Run LeRobot policies (pretrained_model folders from lerobot-train) in the vtdata simulator over the same "
-        "seeded episodes; writes OUT (JSON) and OUT.md (success rates with Wilson 95 %% intervals, per seed)."
+        "seeded episodes; writes OUT (JSON), OUT.md (success rates with Wilson 95 %% intervals, episode lengths, per "
+        "seed, McNemar tests) and OUT.png (the success rates with their intervals); --videos N saves N rollouts "
+        "of each policy as videos."
     )
     add_fields(parser, PolicyEvalConfig, required=("policy",))
     parser.set_defaults(run=run)
@@ -26,5 +29,8 @@ def run(args: argparse.Namespace) -> int:
     for name, m in report["models"].items():
         lo, hi = m["ci95"]
         print(f"{name}: {m['successes']}/{cfg.episodes} successful [{lo:.2f}, {hi:.2f}]")
-    print(f"Wrote {cfg.out} and {cfg.out.with_suffix('.md')}")
+    print(f"Wrote {cfg.out}, {cfg.out.with_suffix('.md')} and {cfg.out.with_suffix('.png')}")
+    for name, m in report["models"].items():
+        if m["videos"]:
+            print(f"{name}: {len(m['videos'])} videos in {Path(m['videos'][0]).parent}")
     return 0

@@ -88,6 +88,8 @@ class VtdataEnv(gymnasium.Env):
         self._low, self._high = low.astype(np.float64), high.astype(np.float64)
         self._frame: Frame | None = None
         self._steps = 0
+        self._seed: int | None = None  # of the current episode, when reset() was given one
+        self.episode_lengths: dict[int, int] = {}  # steps each seeded episode took to end (success or time limit)
 
     @staticmethod
     def _lerobot(values: dict[str, Any]) -> dict[str, Any]:
@@ -114,6 +116,7 @@ class VtdataEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
         super().reset(seed=seed)
+        self._seed = None if seed is None else int(seed)
         if seed is None:
             seed = int(self.np_random.integers(2**31))
         self._frame = self.sim.reset(int(seed))
@@ -130,6 +133,8 @@ class VtdataEnv(gymnasium.Env):
         self._steps += 1
         success = bool(self._frame.success)
         truncated = self._steps >= self.max_steps and not success
+        if (success or truncated) and self._seed is not None:
+            self.episode_lengths.setdefault(self._seed, self._steps)
         return self._observation(self._frame), float(success), success, truncated, {"is_success": success}
 
     def render(self) -> np.ndarray | None:

@@ -10,13 +10,12 @@ lengths, the per-seed outcomes and an exact McNemar test between every two polic
 from __future__ import annotations
 
 import itertools
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from vtdata.errors import VtdataError
-from vtdata.eval.report import mcnemar, wilson_interval
+from vtdata.eval.report import markdown_table, mcnemar, wilson_interval, write_report
 
 logger = logging.getLogger(__name__)
 
@@ -32,7 +31,9 @@ class PolicyEvalConfig:
         seed: First seed (apart from the recording seeds).
         episode_length: Steps at 30 Hz before an episode is cut (360 = 12 s).
         workers: Environments stepped at once (an async vector env above 1).
-        out: Report file (JSON; .md beside it).
+        videos: Save this many episodes of each policy as scene-camera videos (LeRobot's eval videos), in
+            OUT's folder under videos/<policy>/.
+        out: Report file (JSON; .md and .png beside it).
     """
 
     task: str = "push"
@@ -41,6 +42,7 @@ class PolicyEvalConfig:
     seed: int = 20_000
     episode_length: int = 360
     workers: int = 1
+    videos: int = 0
     out: Path = Path("policy_report.json")
 
     def __post_init__(self) -> None:
@@ -53,8 +55,8 @@ class PolicyEvalConfig:
         missing = [str(p) for p in self.policy if not (Path(p) / "config.json").is_file()]
         if missing:
             raise VtdataError(f"not a LeRobot policy folder (no config.json): {', '.join(missing)}")
-        if min(self.episodes, self.episode_length, self.workers) < 1 or self.seed < 0:
-            raise VtdataError("episodes, episode_length and workers must be >= 1 and seed >= 0")
+        if min(self.episodes, self.episode_length, self.workers) < 1 or self.seed < 0 or self.videos < 0:
+            raise VtdataError("episodes, episode_length and workers must be >= 1, seed and videos >= 0")
         self.policy = [Path(p) for p in self.policy]
         self.out = Path(self.out)
 
@@ -65,8 +67,9 @@ def _name(path: Path) -> str:
     return parts[-4] if len(parts) >= 4 and parts[-3] == "checkpoints" else path.resolve().name
 
 
-def evaluate_policy(cfg: PolicyEvalConfig, path: Path) -> dict:
-    """One policy's rollouts: success rate, interval, lengths and per-seed outcomes."""
+def evaluate_policy(cfg: PolicyEvalConfig, path: Path, videos_dir: Path | None = None) -> dict:
+    """One policy's rollouts: success rate, interval, lengths and per-seed outcomes (``cfg.videos`` of
+    them saved as videos in ``videos_dir``)."""
     import torch
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.configs import EnvConfig
@@ -88,19 +91,30 @@ def evaluate_policy(cfg: PolicyEvalConfig, path: Path) -> dict:
     env_pre, env_post = env_cfg.get_env_processors()
     try:
         with torch.no_grad():
-            info = eval_policy(envs, policy, env_pre, env_post, pre, post, cfg.episodes, start_seed=cfg.seed)
+            info = eval_policy(
+                envs, policy, env_pre, env_post, pre, post, cfg.episodes, start_seed=cfg.seed,
+                max_episodes_rendered=cfg.videos if videos_dir is not None else 0, videos_dir=videos_dir,
+            )  # fmt: skip
+        lengths: dict[int, int] = {}
+        for one in envs.get_attr("episode_lengths"):  # each env's seeded episodes (VtdataEnv)
+            lengths.update(one)
     finally:
         envs.close()
     rows = [
-        {"seed": int(e["seed"]), "success": bool(e["success"]), "sum_reward": float(e["sum_reward"])}
+        {"seed": int(e["seed"]), "success": bool(e["success"]), "sum_reward": float(e["sum_reward"]),
+         "length": lengths.get(int(e["seed"]), cfg.episode_length)}
         for e in info["per_episode"]
-    ][: cfg.episodes]
+    ][: cfg.episodes]  # fmt: skip
     successes = sum(1 for r in rows if r["success"])
+    won = [r["length"] for r in rows if r["success"]]
     return {
         "policy": str(path),
         "successes": successes,
         "success_rate": successes / len(rows),
         "ci95": wilson_interval(successes, len(rows)),
+        "mean_length": sum(r["length"] for r in rows) / len(rows),
+        "mean_success_length": sum(won) / len(won) if won else None,
+        "videos": sorted(str(p) for p in videos_dir.glob("*.mp4")) if videos_dir is not None else [],
         "per_episode": rows,
     }
 
@@ -110,23 +124,48 @@ def evaluate_policies(cfg: PolicyEvalConfig) -> dict:
     names = [_name(p) for p in cfg.policy]
     if len(set(names)) < len(names):  # checkpoints of one run: name each by its step folder too
         names = [f"{n}/{p.absolute().parts[-2]}" for n, p in zip(names, cfg.policy, strict=True)]
-    models = {name: evaluate_policy(cfg, p) for name, p in zip(names, cfg.policy, strict=True)}
+    models = {
+        name: evaluate_policy(cfg, p, cfg.out.parent / "videos" / name.replace("/", "_") if cfg.videos else None)
+        for name, p in zip(names, cfg.policy, strict=True)
+    }
     paired = {
         f"{a} vs {b}": mcnemar([r["success"] for r in models[a]["per_episode"]], [r["success"] for r in models[b]["per_episode"]])
         for a, b in itertools.combinations(models, 2)
     }  # fmt: skip
     report = {"task": cfg.task, "episodes": cfg.episodes, "seed": cfg.seed, "models": models, "paired": paired}
-    cfg.out.parent.mkdir(parents=True, exist_ok=True)
-    cfg.out.write_text(json.dumps(report, indent=2))
-    lines = [f"# eval-policy: {cfg.task}", "", "| policy | successes | success rate [95% CI] |", "|---|---|---|"]
+    write_report(report, cfg.out, policy_markdown(report), policy_plot(report))
+    return report
+
+
+def policy_markdown(report: dict) -> str:
+    """The report's tables: per policy (success rate, interval, episode lengths), per seed, paired tests."""
+    models, n = report["models"], report["episodes"]
+    rows = []
     for name, m in models.items():
         lo, hi = m["ci95"]
-        lines.append(f"| {name} | {m['successes']}/{cfg.episodes} | {m['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] |")
+        won = m["mean_success_length"]
+        rows.append([name, f"{m['successes']}/{n}", f"{m['success_rate']:.2f} [{lo:.2f}, {hi:.2f}]",
+                     f"{m['mean_length']:.0f}", f"{won:.0f}" if won is not None else "-"])  # fmt: skip
+    text = f"# eval-policy: {report['task']}\n\n" + markdown_table(
+        ["policy", "successes", "success rate [95% CI]", "mean length [steps]", "mean length of successes"], rows
+    )
     seeds = [r["seed"] for r in next(iter(models.values()))["per_episode"]]
-    lines += ["", "| seed | " + " | ".join(models) + " |", "|---|" + "---|" * len(models)]
-    for k, s in enumerate(seeds):
-        lines.append(
-            f"| {s} | " + " | ".join("yes" if m["per_episode"][k]["success"] else "no" for m in models.values()) + " |"
+    per_seed = [
+        [str(s), *(("yes" if m["per_episode"][k]["success"] else "no") + f" ({m['per_episode'][k]['length']})"
+                   for m in models.values())]
+        for k, s in enumerate(seeds)
+    ]  # fmt: skip
+    text += "\n" + markdown_table(["seed", *(f"{name} (steps)" for name in models)], per_seed)
+    if report["paired"]:
+        text += "\n" + markdown_table(
+            ["pair", "only the first succeeds", "only the second", "McNemar p"],
+            [[pair, str(t["only_a"]), str(t["only_b"]), f"{t['p']:.3f}"] for pair, t in report["paired"].items()],
         )
-    cfg.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    return report
+    return text
+
+
+def policy_plot(report: dict) -> tuple:
+    """Success-rate bars with their intervals, for :func:`vtdata.eval.report.bar_plot`."""
+    models = report["models"]
+    return (list(models), [m["success_rate"] for m in models.values()], [tuple(m["ci95"]) for m in models.values()],
+            f"{report['task']}: success rate over {report['episodes']} episodes", 1.0)  # fmt: skip
