@@ -74,7 +74,10 @@ def test_the_metric_objective_makes_latent_distance_follow_the_state_that_matter
     unseen, unseen_states = _arm_and_object(32, seed=1)
     d_state = torch.pdist(torch.from_numpy(unseen_states)).numpy()
     rank = {}
-    for name, extra in (("pixels", {}), ("metric", {"states": states, "metric_weight": 1.0, "metric_loss": metric_loss})):
+    for name, extra in (
+        ("pixels", {}),
+        ("metric", {"states": states, "metric_weight": 1.0, "metric_loss": metric_loss}),
+    ):
         torch.manual_seed(0)
         ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=8, levels=3), "scene")
         history = train_autoencoder(ae, frames, steps=500, batch_size=32, lr=3e-3, **extra)

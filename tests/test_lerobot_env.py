@@ -101,3 +101,42 @@ def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, 
     capsys.readouterr()
     assert cli_main(["eval-policy", "--task", "push", "--policy", str(tmp_path)]) == 2
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_a_policy_dataset_carries_the_tactile_force_in_the_state_that_act_reads(tmp_path):
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vtdata.dataset.derive import policy_dataset
+    from vtdata.errors import VtdataError
+    from vtdata.eval.policy import touch_in_state
+
+    data = tmp_path / "push"
+    record(RecordConfig(task="push", episodes=1, out=data, max_seconds=0.5, failure_rate=0.0), progress=False)
+    touch = policy_dataset(data, tmp_path / "touch", cameras=False, touch="state")
+    none = policy_dataset(data, tmp_path / "none", cameras=False, touch="none")
+    original = LeRobotDataset("a", root=data, video_backend="pyav")
+    derived = LeRobotDataset("b", root=touch)
+    assert not derived.meta.video_keys and tuple(derived.meta.features[schema.STATE_KEY]["shape"]) == (43,)
+    assert derived.meta.features[schema.STATE_KEY]["names"][-3:] == ["ring.normal", "ring.shear_x", "ring.shear_y"]
+    for i in (0, 7):
+        want = torch.cat([original[i][schema.STATE_KEY], original[i][schema.FORCE_KEY].reshape(-1)])
+        torch.testing.assert_close(derived[i][schema.STATE_KEY], want)
+    assert len(derived.meta.stats[schema.STATE_KEY]["mean"]) == 43  # LeRobot normalizes with them
+    assert schema.FORCE_KEY not in LeRobotDataset("c", root=none).meta.features
+    # the env side: the plugin appends the force to the state as the dataset has it
+    cfg = _vtdata_env_config(task="push", touch_in_state=True)
+    pre, _ = cfg.get_env_processors()
+    obs = {"observation.state": torch.zeros(2, 31), "observation.robot_state": {"tactile_force": torch.ones(2, 12)}}
+    out = pre(obs)
+    assert out[schema.STATE_KEY].shape == (2, 43) and float(out[schema.STATE_KEY][:, 31:].sum()) == 24.0
+
+    class Policy:  # what touch_in_state reads of a PreTrainedConfig
+        def __init__(self, size):
+            self.input_features = {schema.STATE_KEY: type("F", (), {"shape": (size,)})()}
+
+    assert touch_in_state(Policy(43), tmp_path) and not touch_in_state(Policy(31), tmp_path)
+    with pytest.raises(VtdataError, match="has 40 values; a vtdata policy's has 31 .* or 43"):
+        touch_in_state(Policy(40), tmp_path)
+    with pytest.raises(VtdataError, match="Valid: feature, none, state"):
+        policy_dataset(data, tmp_path / "x", touch="image")

@@ -13,6 +13,7 @@ import itertools
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from vtdata.errors import VtdataError
 from vtdata.eval.report import markdown_table, mcnemar, wilson_interval, write_report
@@ -67,6 +68,24 @@ def _name(path: Path) -> str:
     return parts[-4] if len(parts) >= 4 and parts[-3] == "checkpoints" else path.resolve().name
 
 
+def touch_in_state(policy_cfg: Any, path: Path) -> bool:
+    """Whether the policy's ``observation.state`` carries the tactile force after the robot state (a
+    ``touch="state"`` dataset of :func:`vtdata.dataset.derive.policy_dataset`), from its size."""
+    from vtdata.dataset import schema
+
+    feature = (policy_cfg.input_features or {}).get(schema.STATE_KEY)
+    if feature is None:
+        return False
+    size, robot = int(feature.shape[0]), len(schema.state_names())
+    touch = 3 * len(schema.FINGERS)
+    if size not in (robot, robot + touch):
+        raise VtdataError(
+            f"{path}: observation.state has {size} values; a vtdata policy's has {robot} (the robot) or "
+            f"{robot + touch} (the robot, then the tactile force)"
+        )
+    return size == robot + touch
+
+
 def evaluate_policy(cfg: PolicyEvalConfig, path: Path, videos_dir: Path | None = None) -> dict:
     """One policy's rollouts: success rate, interval, lengths and per-seed outcomes (``cfg.videos`` of
     them saved as videos in ``videos_dir``)."""
@@ -78,9 +97,11 @@ def evaluate_policy(cfg: PolicyEvalConfig, path: Path, videos_dir: Path | None =
     from lerobot.utils.import_utils import register_third_party_plugins
 
     register_third_party_plugins()
-    env_cfg = EnvConfig.get_choice_class("vtdata")(task=cfg.task, episode_length=cfg.episode_length)
-    envs = env_cfg.create_envs(n_envs=cfg.workers, use_async_envs=cfg.workers > 1)["vtdata"][0]
     policy_cfg = PreTrainedConfig.from_pretrained(path)
+    env_cfg = EnvConfig.get_choice_class("vtdata")(
+        task=cfg.task, episode_length=cfg.episode_length, touch_in_state=touch_in_state(policy_cfg, path)
+    )
+    envs = env_cfg.create_envs(n_envs=cfg.workers, use_async_envs=cfg.workers > 1)["vtdata"][0]
     policy_cfg.pretrained_path = path
     policy_cfg.device = "cpu"
     policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg)

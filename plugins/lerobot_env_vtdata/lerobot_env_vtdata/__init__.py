@@ -7,6 +7,11 @@ simulator. LeRobot's ``preprocess_observation`` knows ``pixels``, ``agent_pos``,
 ``tactile_<finger>``), the state as ``agent_pos``, the objects as ``environment_state`` and the tactile
 force under ``robot_state``, and this plugin's env processor moves that to ``observation.tactile_force``;
 so every feature a policy was trained on reaches it under the dataset's own name.
+
+LeRobot's ACT and Diffusion policies read ``observation.state``, ``observation.environment_state`` and the
+cameras only: another state feature such as ``observation.tactile_force`` reaches them and is ignored. For
+them, a dataset can carry the tactile force inside ``observation.state`` (``vtdata.dataset.edit.touch_in_state``),
+and ``--env.touch_in_state=true`` appends it there at evaluation the same way.
 """
 
 from __future__ import annotations
@@ -19,18 +24,26 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.processor import ObservationProcessorStep, PolicyProcessorPipeline, ProcessorStepRegistry
 
 FORCE_KEY = "observation.tactile_force"
+STATE_KEY = "observation.state"
 
 
 @ProcessorStepRegistry.register(name="vtdata_tactile_force")
 @dataclass
 class TactileForceStep(ObservationProcessorStep):
-    """``observation.robot_state["tactile_force"]`` -> ``observation.tactile_force`` (float32)."""
+    """``observation.robot_state["tactile_force"]`` -> ``observation.tactile_force`` (float32); with
+    ``in_state``, also appended to ``observation.state`` (as ``touch_in_state`` datasets store it)."""
+
+    in_state: bool = False
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        import torch
+
         out = dict(observation)
         robot_state = out.pop("observation.robot_state", None)
         if robot_state is not None and "tactile_force" in robot_state:
             out[FORCE_KEY] = robot_state["tactile_force"].float()
+            if self.in_state and STATE_KEY in out:
+                out[STATE_KEY] = torch.cat([out[STATE_KEY].float(), out[FORCE_KEY]], dim=-1)
         return out
 
     def transform_features(self, features: Any) -> Any:
@@ -44,12 +57,15 @@ class VtdataEnvConfig(EnvConfig):
 
     Attributes:
         episode_length: Steps before an episode is truncated (360 = the recorder's 12 s).
+        touch_in_state: Append ``observation.tactile_force`` to ``observation.state``, for a policy trained
+            on a ``touch_in_state`` dataset (ACT and Diffusion read no other state feature).
     """
 
     task: str | None = "push"
     fps: int = 30
     episode_length: int = 360
     render_mode: str = "rgb_array"
+    touch_in_state: bool = False
 
     def __post_init__(self) -> None:
         from vtdata.envs import VtdataEnv  # noqa: F401  (registers the gym ids)
@@ -79,4 +95,4 @@ class VtdataEnvConfig(EnvConfig):
         }
 
     def get_env_processors(self) -> tuple[PolicyProcessorPipeline, PolicyProcessorPipeline]:
-        return PolicyProcessorPipeline(steps=[TactileForceStep()]), PolicyProcessorPipeline(steps=[])
+        return PolicyProcessorPipeline(steps=[TactileForceStep(self.touch_in_state)]), PolicyProcessorPipeline(steps=[])
