@@ -136,7 +136,7 @@ def test_a_policy_dataset_carries_the_tactile_force_in_the_state_that_act_reads(
             self.input_features = {schema.STATE_KEY: type("F", (), {"shape": (size,)})()}
 
     assert touch_in_state(Policy(43), tmp_path) and not touch_in_state(Policy(31), tmp_path)
-    with pytest.raises(VtdataError, match="has 40 values; a vtdata policy's has 31 .* or 43"):
+    with pytest.raises(VtdataError, match=r"has 40 values; a vtdata policy's has 31 .* or 43"):
         touch_in_state(Policy(40), tmp_path)
     with pytest.raises(VtdataError, match="Valid: feature, none, state"):
         policy_dataset(data, tmp_path / "x", touch="image")

@@ -24,6 +24,15 @@ from vtdata.errors import DatasetExists, SchemaMismatch, VtdataError
 from vtdata.errors import VtdataError as _Unreadable
 
 
+def saved_now(root: Path) -> int:
+    """Episodes in ``root/meta/info.json`` (0 while there is none): a poll cheap enough not to miss the
+    moment to interrupt (opening the dataset takes seconds on a loaded machine)."""
+    try:
+        return int(json.loads((root / "meta" / "info.json").read_text())["total_episodes"])
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
 def saved(root: Path) -> int:
     """Episodes saved in ``root`` so far (0 while it is not a dataset or is being rewritten)."""
     try:
@@ -161,14 +170,14 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
     out = tmp_path / "killed"
     env = dict(os.environ)
     proc = subprocess.Popen(
-        _cli("record", "--episodes", "6", "--out", str(out), "--max-seconds", "1.0", "--failure-rate", "0"),
+        _cli("record", "--episodes", "30", "--out", str(out), "--max-seconds", "1.0", "--failure-rate", "0"),
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     deadline = time.time() + 240
     try:
-        while time.time() < deadline and saved(out) < 2:
+        while time.time() < deadline and saved_now(out) < 2:
             time.sleep(0.2)
             assert proc.poll() is None, "recording ended before it could be killed"
         time.sleep(0.5)  # now well inside a later episode
@@ -176,7 +185,7 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     n = saved(out)
-    assert 2 <= n < 6
+    assert 2 <= n < 30
     ds = _load(out)
     assert ds.num_episodes == n
     _ = ds[ds.num_frames - 1]  # last frame of the last finished episode decodes
@@ -199,20 +208,21 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
 def test_ctrl_c_keeps_finished_episodes(tmp_path):
     out = tmp_path / "interrupted"
     proc = subprocess.Popen(
-        _cli("record", "--episodes", "6", "--out", str(out), "--max-seconds", "1.0"),
+        _cli("record", "--episodes", "30", "--out", str(out), "--max-seconds", "1.0"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     deadline = time.time() + 240
-    while time.time() < deadline and saved(out) < 1:
+    while time.time() < deadline and saved_now(out) < 1:
         time.sleep(0.2)
+    assert proc.poll() is None, "recording ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr[-2000:]
     assert "finished episode(s) are saved" in stdout
     n = saved(out)
-    assert n >= 1
+    assert 1 <= n < 30
     assert _load(out).num_episodes == n
 
 

@@ -268,6 +268,7 @@ class Recorder:
         """Open a write session for the next episode."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        from vtdata.dataset import write_session
         from vtdata.dataset.encoding import VtdataLeRobotDataset
 
         if self._dataset is not None:
@@ -282,7 +283,7 @@ class Recorder:
             "image_writer_threads": 0 if self._streaming else 2,
         }
         if self._exists:
-            self._dataset = dataset_class.resume(self.repo_id, root=self.root, **common)
+            self._dataset = write_session.resume(dataset_class, self.repo_id, self.root, **common)
         else:
             self._dataset = dataset_class.create(
                 self.repo_id,
