@@ -23,8 +23,8 @@ from typing import Any
 from tqdm import tqdm
 
 from teleop.env import EnvConfig, SimEnv
-from vtdata.collect.parallel import merge_shards, shards_root
-from vtdata.collect.record import RecordConfig, plan_jobs, record_jobs, recording_spec
+from vtdata.collect.parallel import merge_shards, open_output, record_shard, shards_root
+from vtdata.collect.record import RecordConfig, record_jobs
 from vtdata.dataset.reader import EpisodeRecord, VtDataset
 from vtdata.dataset.recorder import Recorder
 from vtdata.errors import VtdataError
@@ -47,22 +47,19 @@ def _ray() -> Any:
 def record_batch(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig) -> int:
     """One Ray task: record ``jobs`` into ``shard``, resuming what an earlier attempt saved there.
     Returns the episodes the shard holds."""
-    env = SimEnv(config.task, env_config)
-    spec = recording_spec(env, config.codec)
     root = Path(shard)
     exist = "resume" if root.is_dir() and any(root.iterdir()) else "error"
     marker = os.environ.get(FAIL_ONCE)
-    try:
-        with Recorder(root, spec, exist=exist) as recorder:
-            done = recorder.num_episodes
-            if marker and not Path(marker).exists() and done < len(jobs) - 1:
-                Path(marker).write_text(shard)
-                record_jobs(env, recorder, spec, jobs[done : done + 1], config)
-                raise RuntimeError(f"injected failure after an episode of {shard} ({FAIL_ONCE})")
-            record_jobs(env, recorder, spec, jobs[done:], config)
-            return recorder.num_episodes
-    finally:
-        env.close()
+
+    def rest(env: SimEnv, recorder: Recorder) -> list:
+        done = recorder.num_episodes
+        if marker and not Path(marker).exists() and done < len(jobs) - 1:
+            Path(marker).write_text(shard)
+            record_jobs(env, recorder, recorder.spec, jobs[done : done + 1], config)
+            raise RuntimeError(f"injected failure after an episode of {shard} ({FAIL_ONCE})")
+        return jobs[done:]
+
+    return record_shard(root, jobs, config, env_config, exist=exist, before=rest)
 
 
 def record_ray(config: RecordConfig, env_config: EnvConfig, progress: bool = True) -> list[EpisodeRecord]:
@@ -71,12 +68,7 @@ def record_ray(config: RecordConfig, env_config: EnvConfig, progress: bool = Tru
     address = None if config.ray == "local" else config.ray
     if not ray.is_initialized():
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
-    env = SimEnv(config.task, env_config)
-    spec = recording_spec(env, config.codec)
-    env.close()
-    recorder = Recorder(config.out, spec, exist=config.exist)  # validates, repairs, holds the lock
-    start = recorder.num_episodes
-    jobs = plan_jobs(config, recorder)
+    recorder, start, jobs = open_output(config, env_config)
     size = config.ray_batch
     batches = [jobs[i : i + size] for i in range(0, len(jobs), size)]
     root = shards_root(config.out).resolve()

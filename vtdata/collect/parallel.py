@@ -23,6 +23,7 @@ import queue as queue_module
 import shutil
 import signal
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 from tqdm import tqdm
@@ -239,14 +240,37 @@ def _carry_files(own: Path | None, sources: list[Path], merging: Path) -> None:
         offset += count
 
 
+def open_output(config: RecordConfig, env_config: EnvConfig) -> tuple[Recorder, int, list]:
+    """The output of a spread recording: its Recorder (validates OUT against the spec on ``--resume``,
+    repairs it, holds the lock), the episodes it had, and the ``(slot, mode)`` jobs still to record."""
+    env = SimEnv(config.task, env_config)
+    spec = recording_spec(env, config.codec)
+    env.close()
+    recorder = Recorder(config.out, spec, exist=config.exist)
+    return recorder, recorder.num_episodes, plan_jobs(config, recorder)
+
+
+def record_shard(
+    shard: Path, jobs: list, config: RecordConfig, env_config: EnvConfig, exist: str = "error",
+    saved: Callable[[EpisodeRecord], None] | None = None, before: Callable[[SimEnv, Recorder], list] | None = None,
+) -> int:  # fmt: skip
+    """Record ``jobs`` into the shard dataset ``shard`` (its own simulation and Recorder); ``before`` may
+    record some of them first and returns the rest. Returns the episodes the shard holds."""
+    env = SimEnv(config.task, env_config)
+    try:
+        spec = recording_spec(env, config.codec)
+        with Recorder(Path(shard), spec, exist=exist) as recorder:
+            rest = before(env, recorder) if before is not None else jobs
+            record_jobs(env, recorder, spec, rest, config, saved)
+            return recorder.num_episodes
+    finally:
+        env.close()
+
+
 def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue) -> None:
     """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``."""
     try:
-        env = SimEnv(config.task, env_config)
-        spec = recording_spec(env, config.codec)
-        with Recorder(Path(shard), spec, exist="error") as recorder:
-            record_jobs(env, recorder, spec, jobs, config, lambda r: events.put(("saved", r.mode, r.success)))
-        env.close()
+        record_shard(Path(shard), jobs, config, env_config, saved=lambda r: events.put(("saved", r.mode, r.success)))
     except KeyboardInterrupt:
         events.put(("stopped", shard, ""))
     except BaseException as exc:  # reported to the parent, which raises it as one line
@@ -257,12 +281,7 @@ def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig,
 
 def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool = True) -> list[EpisodeRecord]:
     """:func:`~vtdata.collect.record.record` with ``config.workers`` processes (see the module docstring)."""
-    env = SimEnv(config.task, env_config)  # the spec, checked against OUT on --resume
-    spec = recording_spec(env, config.codec)
-    env.close()
-    recorder = Recorder(config.out, spec, exist=config.exist)  # validates, repairs, holds the lock
-    start = recorder.num_episodes
-    jobs = plan_jobs(config, recorder)
+    recorder, start, jobs = open_output(config, env_config)
     workers = min(config.workers, len(jobs))
     chunks = [jobs[k * len(jobs) // workers : (k + 1) * len(jobs) // workers] for k in range(workers)]
     root = shards_root(config.out)
