@@ -52,7 +52,8 @@ def test_every_dataset_feature_reaches_the_policy_through_lerobots_env_path(tmp_
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory) -> Path:
-    """An ACT policy trained for 2 steps by lerobot-train on a 2-episode push recording."""
+    """An ACT policy trained for 2 steps by lerobot-train on a 2-episode push recording, evaluated in the
+    vtdata simulator during training (``--env.type=vtdata``)."""
     root = tmp_path_factory.mktemp("lerobot")
     data = root / "push"
     record(RecordConfig(task="push", episodes=2, out=data, max_seconds=2.0, failure_rate=0.0), progress=False)
@@ -60,9 +61,14 @@ def trained(tmp_path_factory) -> Path:
              "--dataset.video_backend=pyav", "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
              "--policy.pretrained_backbone_weights=null", "--policy.chunk_size=5", "--policy.n_action_steps=5",
              "--steps=2", "--batch_size=2", f"--output_dir={root / 'run'}", "--wandb.enable=false",
-             "--save_freq=2", "--num_workers=0"]  # fmt: skip
+             "--save_freq=2", "--num_workers=0",
+             # evaluation during training, in the vtdata simulator
+             "--env.type=vtdata", "--env.task=push", "--env.episode_length=5", "--env_eval_freq=2",
+             "--eval.n_episodes=1", "--eval.batch_size=1"]  # fmt: skip
     result = subprocess.run(train, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
+    assert "pc_success" in result.stdout + result.stderr  # LeRobot's evaluation ran and reported
+    assert (root / "run" / "eval" / "videos_step_000002" / "vtdata_0" / "eval_episode_0.mp4").is_file()
     return root / "run" / "checkpoints" / "last" / "pretrained_model"
 
 
