@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -160,6 +162,21 @@ def test_every_planning_episode_names_phases_its_demonstrator_goes_through(name,
     frame = env.restore(demo.start.state)
     np.testing.assert_allclose(frame.wrist_pos, demo.start.frame.wrist_pos, atol=2e-3)
     np.testing.assert_allclose(frame.env_state, demo.start.frame.env_state, atol=2e-3)
+    env.close()
+
+
+def test_intermediate_subgoals_keep_every_subgoal_within_reach_of_the_previous_one():
+    from teleop.demos.milestones import demonstrate
+
+    env = SimEnv("push", EnvConfig(render_camera=False, render_tactile=False))
+    max_steps = round(40 / env.config.ctrl_dt)
+    named = demonstrate(env, seed=10_001, max_steps=max_steps)
+    demo = demonstrate(env, seed=10_001, max_steps=max_steps, every=60)  # 2 s: one CEM horizon at 6 Hz
+    steps = [demo.start.step] + [m.step for m in demo.subgoals]
+    assert max(b - a for a, b in itertools.pairwise(steps)) <= 60
+    assert [m for m in demo.subgoals if "+" not in m.phase] and len(demo.subgoals) > len(named.subgoals)
+    assert [m.phase for m in demo.subgoals if "+" not in m.phase] == [m.phase for m in named.subgoals]
+    assert [m.step for m in demo.subgoals if "+" not in m.phase] == [m.step for m in named.subgoals]
     env.close()
 
 

@@ -45,9 +45,11 @@ class Demonstration:
     phases: list[str]
 
 
-def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success") -> Demonstration:
+def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success", every: int = 0) -> Demonstration:
     """Run the task's demonstrator from ``seed`` (for at most ``max_steps`` control steps) and keep the
-    moments its planning episode names.
+    moments its planning episode names; with ``every`` > 0, also an intermediate subgoal whenever
+    ``every`` control steps have passed since the start or the previous subgoal (named
+    ``<phase>+<step>``), so that no subgoal is further than that from the previous one.
 
     Raises:
         TeleopError: The demonstrator never reached a phase the planning episode names.
@@ -67,6 +69,9 @@ def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success") -
 
     for step in range(max_steps + 1):
         phase = demo.phase if step < max_steps else DONE  # the phase the next action belongs to
+        last = subgoals[-1].step if subgoals else (start.step if start is not None else None)
+        if every > 0 and wanted and last is not None and step - last >= every and phase != DONE:
+            subgoals.append(Milestone(f"{phase}+{step}", frame, env.snapshot(), step))
         if not phases or phase != phases[-1]:
             if phases:
                 ended(phases[-1], step)

@@ -85,11 +85,14 @@ def latent_ranking(root: Path, stride: int = 3) -> dict:
     }
 
 
-def candidate_ranking(root: Path, task: str, seeds: list[int], population: int = 36, horizon: int = 12) -> dict:
-    """Per trial seed (the paper protocol's start and first subgoal), the rank correlation between the
-    latent cost and the privileged distance of ``population`` candidates' end states, drawn from CEM's
-    initial distribution and run in the true simulator (the oracle planner). Returns the mean and the
-    per-seed values."""
+def candidate_ranking(
+    root: Path, task: str, seeds: list[int], population: int = 36, horizon: int = 12, subgoal_every: float = 0.0
+) -> dict:
+    """Per trial seed (the paper protocol's start and first subgoal; with ``subgoal_every`` [s], the
+    intermediate subgoal that soon, see :class:`~vtdata.eval.plan.PlanEvalConfig`), the rank correlation
+    between the latent cost and the privileged distance of ``population`` candidates' end states, drawn
+    from CEM's initial distribution and run in the true simulator (the oracle planner). Returns the mean
+    and the per-seed values."""
     import torch
 
     from teleop.env import SimEnv
@@ -102,7 +105,7 @@ def candidate_ranking(root: Path, task: str, seeds: list[int], population: int =
     cem = CEMConfig(population=population, horizon=horizon)
     ds = VtDataset(root)
     scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
-    latent_cfg = PlanEvalConfig(task=task, cem=cem)
+    latent_cfg = PlanEvalConfig(task=task, cem=cem, subgoal_every=subgoal_every)
     oracle = make_planner("oracle", latent_cfg, root, scale)
     privileged = make_planner("oracle", PlanEvalConfig(task=task, cem=cem, cost="privileged"), root, scale)
     encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)})

@@ -71,6 +71,8 @@ class PlanEvalConfig:
         cost: latent (L2 of the vision latents, what a world model can score) or privileged (the wrist's and
             objects' distance to the goal state: the oracle only).
         max_demo_seconds: Longest demonstration run for the goals [s].
+        subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
+            since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
         threads: Physics threads of the oracle planner.
@@ -88,6 +90,7 @@ class PlanEvalConfig:
     goal_dataset: Path | None = None
     cost: str = field(default="latent", metadata={"choices": COSTS})
     max_demo_seconds: float = 40.0
+    subgoal_every: float = 0.0
     exact_rollout: bool = False
     threads: int = 1
     workers: int = 1
@@ -96,6 +99,10 @@ class PlanEvalConfig:
     def __post_init__(self) -> None:
         if self.task not in task_names():
             raise InvalidName("task", self.task, task_names())
+        if not self.subgoal_every >= 0:
+            raise VtdataError(f"--subgoal-every must be >= 0 [s], got {self.subgoal_every}")
+        if self.subgoal_every and self.goal != "demo":
+            raise VtdataError("--subgoal-every takes subgoals from the demonstrator: it needs --goal demo")
         if self.workers < 1 or self.threads < 1:
             raise VtdataError(f"workers and threads must be >= 1, got {self.workers} and {self.threads}")
         if self.trials < 1 or self.attempts < 1:
@@ -120,7 +127,8 @@ def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> Demonstration:
     declared = task.planning
     task.planning = planning_episode(env, cfg.protocol)  # (class attribute shadowed for this run only)
     try:
-        demo = demonstrate(env, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt))
+        every = round(cfg.subgoal_every / env.config.ctrl_dt)
+        demo = demonstrate(env, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt), every=every)
     finally:
         task.planning = declared
     if not demo.success:
