@@ -184,12 +184,14 @@ def test_kill_mid_recording_keeps_finished_episodes_and_resume_continues(tmp_pat
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
+    # the kill may land inside a save: the guarantee is every finished episode loadable as it is or after
+    # `vtdata repair` (which settles that save; tests/test_faults.py kills at every step of one)
+    repair(out)
     n = saved(out)
     assert 2 <= n < 30
     ds = _load(out)
     assert ds.num_episodes == n
     _ = ds[ds.num_frames - 1]  # last frame of the last finished episode decodes
-    repair(out)
     result = subprocess.run(
         _cli("record", "--episodes", "1", "--out", str(out), "--max-seconds", "1.0", "--resume"),
         env=env,
@@ -224,6 +226,40 @@ def test_ctrl_c_keeps_finished_episodes(tmp_path):
     n = saved(out)
     assert 1 <= n < 30
     assert _load(out).num_episodes == n
+
+
+def test_a_ctrl_c_the_interpreter_drops_still_stops_the_recording(tmp_path):
+    """A KeyboardInterrupt raised inside a __del__ is printed and dropped by Python; the recording loop
+    still stops at its next frame, keeping the finished episodes."""
+    from vtdata.collect import stop
+
+    class ClosesOnCollection:  # as LeRobot's writers do
+        def __del__(self):
+            signal.raise_signal(signal.SIGINT)
+
+    with stop.catching():
+        ClosesOnCollection()  # destroyed at once: the KeyboardInterrupt lands in __del__ and is dropped
+        with pytest.raises(KeyboardInterrupt):
+            stop.check()
+    stop.check()  # outside catching(): nothing pending
+
+    out = tmp_path / "stopped"
+    calls = {"n": 0}
+    original = stop.check
+
+    def lose_one_on_the_40th_frame():  # the 2nd episode's 10th frame: a Ctrl-C lost there
+        calls["n"] += 1
+        if calls["n"] == 40:
+            ClosesOnCollection()
+        original()
+
+    stop.check = lose_one_on_the_40th_frame
+    try:
+        with stop.catching(), pytest.raises(KeyboardInterrupt):
+            record(RecordConfig(task="push", episodes=4, out=out, max_seconds=1.0), progress=False)
+    finally:
+        stop.check = original
+    assert saved(out) == 1 and _load(out).num_episodes == 1
 
 
 def test_recorded_imprint_strength_follows_the_recorded_normal_force(tmp_path):

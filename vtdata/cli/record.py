@@ -29,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vtdata.collect import stop
     from vtdata.collect.record import record
     from vtdata.dataset.reader import VtDataset, is_dataset
 
@@ -36,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     tactile = TactileConfig() if args.tactile_size is None else TactileConfig(*args.tactile_size)
     env_config = from_args(EnvConfig, args, tactile=tactile)
     try:
-        new = record(config, env_config)
+        with stop.catching():
+            new = record(config, env_config)
     except KeyboardInterrupt:
         saved = VtDataset(config.out).total_episodes if is_dataset(config.out) else 0
         print(f"Interrupted: {saved} finished episode(s) are saved in {config.out}; add more with --resume.")

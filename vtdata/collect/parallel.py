@@ -29,6 +29,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from teleop.env import EnvConfig, SimEnv
+from vtdata.collect import stop
 from vtdata.collect.record import RecordConfig, plan_jobs, record_jobs, recording_spec
 from vtdata.dataset.lock import FolderLock
 from vtdata.dataset.reader import RAW_DIR, EpisodeRecord, VtDataset, is_dataset, raw_log_path
@@ -270,7 +271,10 @@ def record_shard(
 def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue) -> None:
     """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``."""
     try:
-        record_shard(Path(shard), jobs, config, env_config, saved=lambda r: events.put(("saved", r.mode, r.success)))
+        with stop.catching():
+            record_shard(
+                Path(shard), jobs, config, env_config, saved=lambda r: events.put(("saved", r.mode, r.success))
+            )
     except KeyboardInterrupt:
         events.put(("stopped", shard, ""))
     except BaseException as exc:  # reported to the parent, which raises it as one line

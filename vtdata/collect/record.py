@@ -18,6 +18,7 @@ from teleop.demos.explore import EXPLORE
 from teleop.env import EnvConfig, Frame, SimEnv
 from teleop.errors import InvalidName
 from teleop.tasks import names as task_names
+from vtdata.collect import stop
 from vtdata.collect.rawlog import EpisodeRawLog
 from vtdata.dataset import schema
 from vtdata.dataset.codecs import VIDEO_CODECS
@@ -198,6 +199,7 @@ def run_episode(
     frame = env.reset(seed)
     source.reset(frame)
     for _ in range(max_steps):
+        stop.check()  # a Ctrl-C the interpreter dropped (see vtdata.collect.stop)
         phase = getattr(source, "phase", "teleop")  # the segment the next action belongs to
         action = source.act(frame)
         if action is None:
@@ -334,6 +336,7 @@ def record_jobs(
     new: list[EpisodeRecord] = []
     try:
         for slot, mode in jobs:
+            stop.check()
             index = recorder.num_episodes
             seed = episode_seed(config.seed, slot)
             demo = demos.load(config.task, mode, env.config.ctrl_dt, seed=seed)
