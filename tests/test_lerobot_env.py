@@ -90,7 +90,8 @@ def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, 
 
     out = tmp_path / "report.json"
     argv = ["eval-policy", "--task", "push", "--policy", str(trained), str(trained.parent.parent / "000002" / "pretrained_model"),
-            "--episodes", "2", "--episode-length", "5", "--workers", "2", "--videos", "1", "--out", str(out)]  # fmt: skip
+            "--episodes", "2", "--episode-length", "5", "--workers", "2", "--videos", "1", "--out", str(out),
+            "--save", str(tmp_path / "rollouts.rrd")]  # fmt: skip
     assert cli_main(argv) == 0
     report = json.loads(out.read_text())
     assert set(report["models"]) == {"run/last", "run/000002"} and "run/last vs run/000002" in report["paired"]
@@ -102,6 +103,15 @@ def test_eval_policy_reports_each_policy_over_the_same_seeds(trained, tmp_path, 
         (video,) = model["videos"]  # --videos 1: LeRobot's rollout video, of the scene camera
         assert Path(video).stat().st_size > 1000
     assert "| 20001 | no (5) | no (5) |" in out.with_suffix(".md").read_text()
+    from collections import Counter
+
+    import rerun.chunk as rrc
+
+    frames: Counter = Counter()  # the Rerun view: each policy's rollout video, a frame reference per frame
+    for chunk in rrc.RrdReader(tmp_path / "rollouts.rrd").store().stream():
+        if "video_time" in chunk.timeline_names:
+            frames[chunk.entity_path] += chunk.num_rows
+    assert frames == {"/run_last/seed_20000": 5, "/run_000002/seed_20000": 5}, frames
     png = cv2.imread(str(out.with_suffix(".png")))
     assert png is not None and png.shape[2] == 3 and (png < 128).any()  # bars, whiskers and labels drawn
     capsys.readouterr()

@@ -17,13 +17,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "of each policy as videos."
     )
     add_fields(parser, PolicyEvalConfig, required=("policy",))
+    parser.add_argument(
+        "--view", action="store_true", help="show the rollout videos in Rerun (--videos, 4 if not given)"
+    )
+    parser.add_argument("--save", type=Path, help="write the Rerun view of the rollout videos to this .rrd file")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from vtdata.eval.policy import evaluate_policies
 
+    view = args.view or args.save is not None
     cfg = from_args(PolicyEvalConfig, args)
+    if view and not cfg.videos:
+        cfg.videos = min(cfg.episodes, 4)
     report = evaluate_policies(cfg)
     print(cfg.out.with_suffix(".md").read_text(), end="")
     for name, m in report["models"].items():
@@ -33,4 +40,9 @@ def run(args: argparse.Namespace) -> int:
     for name, m in report["models"].items():
         if m["videos"]:
             print(f"{name}: {len(m['videos'])} videos in {Path(m['videos'][0]).parent}")
+    if view:
+        from vtdata.eval.view import view_policy_rollouts
+
+        shown = view_policy_rollouts(report, args.save)
+        print(f"Rerun: {shown} rollout videos" + (f" in {args.save}" if args.save else ""))
     return 0

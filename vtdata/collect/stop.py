@@ -43,4 +43,3 @@ def check() -> None:
     """Raise ``KeyboardInterrupt`` if a SIGINT arrived inside :func:`catching` (even one that was lost)."""
     if _requested:
         raise KeyboardInterrupt
-

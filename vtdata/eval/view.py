@@ -66,3 +66,22 @@ def view_plans(traces: dict[str, list[dict]], dataset: Path, save: Path | None) 
                 log_rollout(np.asarray(pred), np.asarray(real), 6.0, offset, f"rollout/{name}", recording=rec)
                 offset += n
     rec.flush()
+
+
+def view_policy_rollouts(report: dict, save: Path | None) -> int:
+    """The rollout videos of an eval-policy report (``--videos``), one view per rollout, each with its
+    policy, seed, outcome and length; spawns the viewer, or writes ``save`` (.rrd). Returns the count."""
+    from viz.sinks import close_recording, open_recording
+    from viz.videos import RolloutVideo, log_videos, videos_blueprint
+
+    videos = []
+    for name, model in report["models"].items():
+        for k, path in enumerate(sorted(model["videos"], key=lambda p: int(Path(p).stem.rsplit("_", 1)[-1]))):
+            row = model["per_episode"][k]  # LeRobot renders the first episodes, in seed order
+            outcome = "success" if row["success"] else "failure"
+            text = f"{name}, seed {row['seed']}: {outcome} after {row['length']} steps"
+            videos.append(RolloutVideo(f"{name.replace('/', '_')}/seed_{row['seed']}", Path(path), text))
+    rec, _ = open_recording("eval-policy", f"eval-policy {report['task']}", videos_blueprint(videos), save=save)
+    log_videos(rec, videos)
+    close_recording(rec, save is not None)
+    return len(videos)
