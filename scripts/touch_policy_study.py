@@ -35,6 +35,16 @@ VARIANTS = {"touch": "state", "no_touch": "none"}  # where the tactile force goe
 STAGES = ("record", "derive", "train", "eval")
 
 
+def variant_root(out: Path, name: str) -> Path:
+    """A variant's dataset folder."""
+    return out / f"data_{name}"
+
+
+def policy_path(out: Path, name: str) -> Path:
+    """A variant's trained policy (lerobot-train's last checkpoint)."""
+    return out / f"act_{name}" / "checkpoints" / "last" / "pretrained_model"
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--out", type=Path, default=Path("runs/touch_policy"), help="study folder")
@@ -78,7 +88,7 @@ def derive_stage(args: argparse.Namespace, data: Path) -> dict[str, Path]:
     episodes = VtDataset(data).total_episodes
     roots = {}
     for name, touch in VARIANTS.items():
-        root = args.out / f"data_{name}"
+        root = variant_root(args.out, name)
         roots[name] = root
         info = root / "meta/info.json"
         if info.is_file() and json.loads(info.read_text())["total_episodes"] == episodes:
@@ -94,7 +104,7 @@ def train_stage(args: argparse.Namespace, roots: dict[str, Path]) -> dict[str, P
     policies = {}
     for name, root in roots.items():
         run = args.out / f"act_{name}"
-        policies[name] = run / "checkpoints" / "last" / "pretrained_model"
+        policies[name] = policy_path(args.out, name)
         if (policies[name] / "config.json").is_file():
             continue
         shutil.rmtree(run, ignore_errors=True)
@@ -131,8 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "study.json").write_text(json.dumps({k: str(v) for k, v in vars(args).items()}, indent=2))
     start = time.perf_counter()
     data = args.out / "data"
-    roots = {name: args.out / f"data_{name}" for name in VARIANTS}
-    policies = {name: args.out / f"act_{name}" / "checkpoints" / "last" / "pretrained_model" for name in VARIANTS}
+    roots = {name: variant_root(args.out, name) for name in VARIANTS}
+    policies = {name: policy_path(args.out, name) for name in VARIANTS}
     if "record" in args.stages:
         data = record_stage(args)
     if "derive" in args.stages:

@@ -152,7 +152,7 @@ def frame_record(frame: Frame, action: np.ndarray, instruction: str, phase: str)
     return schema.build_frame(
         scene=frame.scene,
         tactile=frame.tactile,
-        state=schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q),
+        state=schema.frame_state(frame),
         tactile_force=frame.tactile_force,
         env_state=frame.env_state,
         action=action,
@@ -228,7 +228,7 @@ def live_view(env: SimEnv, sink: Path | None) -> tuple[Any, Callable[[Frame, np.
             frame.time,
             frame.scene,
             frame.tactile,
-            schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q),
+            schema.frame_state(frame),
             frame.tactile_force,
             frame.env_state,
             action,

@@ -169,9 +169,8 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplayReport:
 
 
 def _observed(frame: Frame) -> dict[str, np.ndarray]:
-    state = schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q)
     return {
-        schema.STATE_KEY: np.asarray(state),
+        schema.STATE_KEY: schema.frame_state(frame),
         schema.ENV_KEY: np.asarray(frame.env_state),
         schema.FORCE_KEY: np.asarray(frame.tactile_force),
     }

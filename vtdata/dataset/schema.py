@@ -9,12 +9,16 @@ which copy frames but not extra episode-table columns, carry them through edits)
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from teleop.action import ACTION_NAMES
 from teleop.names import ARM_JOINTS, FINGERS, HAND_JOINTS, HAND_PREFIX
 from vtdata.errors import SchemaMismatch
+
+if TYPE_CHECKING:
+    from teleop.env import Frame
 
 FPS = 30
 ROBOT_TYPE = "franka_panda_allegro_tactile"
@@ -105,6 +109,11 @@ def state_vector(
         np.asarray(hand_q),
     ]
     return np.concatenate(parts).astype(np.float32)
+
+
+def frame_state(frame: Frame) -> np.ndarray:
+    """:func:`state_vector` of a simulator frame."""
+    return state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q)
 
 
 def build_features(

@@ -104,7 +104,7 @@ class VtdataEnv(gymnasium.Env):
 
     def _observation(self, frame: Frame) -> dict:
         assert frame.scene is not None
-        state = schema.state_vector(frame.wrist_pos, frame.wrist_quat, frame.hand_state, frame.arm_q, frame.hand_q)
+        state = schema.frame_state(frame)
         values = {
             schema.SCENE_KEY: frame.scene,
             **{schema.tactile_key(f): frame.tactile[f] for f in self.sim.fingers},

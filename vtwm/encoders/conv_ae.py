@@ -152,10 +152,10 @@ class ConvAutoencoder(nn.Module):
             return recon, None
         d_lat = torch.pdist(tokens.flatten(1))  # (B (B - 1) / 2,)
         d_state = torch.pdist(states.float())
-        linear = ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
-        if metric_loss == "linear":
-            return recon, linear
-        if metric_loss == "rank":
+        if metric_loss != "log":
+            linear = ((d_lat / d_lat.mean().clamp_min(1e-8) - d_state / d_state.mean().clamp_min(1e-8)) ** 2).mean()
+            if metric_loss == "linear":
+                return recon, linear
             return recon, linear + triplet_ranking_loss(tokens.flatten(1), states.float())
         keep = d_state > LOG_MIN_DISTANCE  # pairs of (nearly) the same state have no log distance
         if not bool(keep.any()):
