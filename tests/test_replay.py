@@ -16,7 +16,7 @@ import vtdata.envs  # noqa: F401  (registers vtdata/<Task>-v0)
 from teleop.env_config import EnvConfig
 from vtdata.cli import main
 from vtdata.collect.record import RecordConfig, record
-from vtdata.collect.replay import ReplayConfig, replay
+from vtdata.collect.replay import ReplayConfig, StoredActions, replay
 from vtdata.dataset import schema
 from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
@@ -87,7 +87,22 @@ def test_a_re_recording_with_another_camera_has_the_same_states(pushed, tmp_path
     assert (again.seed, again.mode, again.success) == (original.seed, original.mode, original.success)
     for key, values in columns(pushed).items():
         np.testing.assert_array_equal(columns(out)[key], values, err_msg=key)
+    phases = [list(VtDataset(r).episode(0, []).columns[schema.PHASE_KEY]) for r in (pushed, out)]
+    assert phases[1] == phases[0] and len(set(phases[0])) > 2  # the demonstrator's phases, frame for frame
     assert replay(ReplayConfig(dataset=out), progress=False).reproduced
+
+
+def test_stored_actions_play_back_with_their_phases():
+    actions = np.array([[0.001 * t, -0.002, 0.0, 1.0, 0.0, 0.0, 0.0, 0.5 * t] for t in range(3)], dtype=np.float32)
+    source = StoredActions(actions, ["approach", "contact", "push"])
+    source.reset(None)
+    seen = []
+    while (phase := source.phase) and (action := source.act(None)) is not None:
+        seen.append((phase, action.to_array()))
+    assert [p for p, _ in seen] == ["approach", "contact", "push"]
+    np.testing.assert_array_equal(np.stack([a for _, a in seen]), actions)
+    with pytest.raises(VtdataError, match="3 actions but 2 phases"):
+        StoredActions(actions, ["a", "b"])
 
 
 def test_bad_replays_are_named(pushed, tmp_path):

@@ -23,6 +23,7 @@ from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 
 if TYPE_CHECKING:
+    from teleop.action import Action
     from teleop.env import Frame
     from teleop.env_config import EnvConfig
 
@@ -116,7 +117,7 @@ class ReplayReport:
 def replay(config: ReplayConfig, progress: bool = True) -> ReplayReport:
     """Replay ``config.episode`` of ``config.dataset`` and compare it with the recording."""
     from teleop.env import SimEnv
-    from vtdata.collect.record import frame_record, recording_spec
+    from vtdata.collect.record import recording_spec, run_episode
     from vtdata.dataset.recorder import Recorder
 
     ds = VtDataset(config.dataset)
@@ -133,39 +134,81 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplayReport:
     phases = [str(p) for p in columns[schema.PHASE_KEY]] if schema.PHASE_KEY in columns else None
     env = SimEnv(record.task, env_cfg)
     recorder = None
+    errors = dict.fromkeys(COMPARED, 0.0)
+    first: list[int] = []  # the first frame that differs, once found
+    bar = tqdm(total=len(actions), desc=f"replay episode {config.episode}", disable=not progress, leave=False)
+
+    def compare(frame: Frame, _action: np.ndarray, _phase: str) -> None:
+        values = _observed(frame)
+        for key in COMPARED:
+            err = float(
+                np.max(np.abs(values[key].astype(np.float32).reshape(-1) - recorded[key][frame.index]), initial=0.0)
+            )
+            errors[key] = max(errors[key], err)
+            if err > config.tolerance and not first:
+                first.append(frame.index)
+        bar.update(1)
+
     try:
         if config.out is not None:
             recorder = Recorder(config.out, recording_spec(env, config.codec), exist=config.exist)
-        frame = env.reset(record.seed)
-        errors = dict.fromkeys(COMPARED, 0.0)
-        first: int | None = None
-        for t in tqdm(range(len(actions)), desc=f"replay episode {config.episode}", disable=not progress, leave=False):
-            values = _observed(frame)
-            for key in COMPARED:
-                err = float(np.max(np.abs(values[key].astype(np.float32).reshape(-1) - recorded[key][t]), initial=0.0))
-                errors[key] = max(errors[key], err)
-                if err > config.tolerance and first is None:
-                    first = t
-            if recorder is not None:
-                phase = phases[t] if phases is not None else "replay"
-                recorder.add_frame(frame_record(frame, actions[t], env.task.instruction, phase))
-            frame = env.step(actions[t])
+        last = run_episode(env, StoredActions(actions, phases), record.seed, len(actions), recorder, compare)
         if recorder is not None:
-            recorder.save_episode(seed=record.seed, mode=record.mode, success=frame.success)
+            recorder.save_episode(seed=record.seed, mode=record.mode, success=last.success)
             recorder.close()
             recorder = None
     finally:
+        bar.close()
         if recorder is not None:
             recorder.discard_episode()
             recorder.close()
         env.close()
     report = ReplayReport(
-        episode=config.episode, seed=record.seed, frames=len(actions), max_error=errors, first_divergence=first,
-        recorded_success=record.success, replayed_success=bool(frame.success), out=config.out,
+        episode=config.episode, seed=record.seed, frames=len(actions), max_error=errors,
+        first_divergence=first[0] if first else None, recorded_success=record.success,
+        replayed_success=bool(last.success), out=config.out,
     )  # fmt: skip
     if not report.reproduced:
-        logger.warning("episode %d did not replay as recorded: first difference at frame %s", config.episode, first)
+        logger.warning(
+            "episode %d did not replay as recorded: first difference at frame %s",
+            config.episode,
+            report.first_divergence,
+        )
     return report
+
+
+class StoredActions:
+    """An action source that plays a recorded episode's actions back, each with its recorded phase
+    (``replay`` where the dataset has none), so :func:`~vtdata.collect.record.run_episode` records a
+    replay as it records a demonstration."""
+
+    def __init__(self, actions: np.ndarray, phases: list[str] | None = None) -> None:
+        if phases is not None and len(phases) != len(actions):
+            raise VtdataError(f"{len(actions)} actions but {len(phases)} phases")
+        self.actions = np.asarray(actions, dtype=np.float32)  # (T, 8)
+        self.phases = phases
+        self.t = 0
+        self.phase = "replay"
+
+    def reset(self, frame: Frame) -> None:
+        self.t = 0
+        self.phase = self._phase(0)
+
+    def act(self, frame: Frame) -> Action | None:
+        from teleop.action import Action
+
+        if self.t >= len(self.actions):
+            return None
+        action = Action.from_array(self.actions[self.t])
+        self.t += 1
+        self.phase = self._phase(self.t)  # the phase of the next action, as run_episode reads it before act
+        return action
+
+    def _phase(self, t: int) -> str:
+        return self.phases[t] if self.phases is not None and t < len(self.phases) else "replay"
+
+    def close(self) -> None:
+        pass
 
 
 def _observed(frame: Frame) -> dict[str, np.ndarray]:
