@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,7 +23,9 @@ class EnvConfig:
         sim_dt: Physics time step [s].
         camera_height: Scene camera image height [px].
         camera_width: Scene camera image width [px].
-        camera_pos: Scene camera position, world frame [m].
+        camera_pos: Scene camera position, world frame [m]. The default sees the whole arm, the hand at
+            its reset height (up to 0.61 m) with 12 cm to spare; the view of datasets recorded before
+            2026-12-17 evening, ``(1.1, -0.55, 0.7)`` to ``(0.45, 0.0, 0.2)``, cut the hand off there.
         camera_target: Point the scene camera looks at [m].
         hand_close_time: Time for the hand to go from open to closed [s].
         arm_noise: Std of the random offset added to the arm's home joints on reset [rad].
@@ -38,8 +42,8 @@ class EnvConfig:
     tactile_rate: float = 30.0
     camera_height: int = 192
     camera_width: int = 320
-    camera_pos: tuple[float, float, float] = (1.1, -0.55, 0.7)
-    camera_target: tuple[float, float, float] = (0.45, 0.0, 0.2)
+    camera_pos: tuple[float, float, float] = (1.35, -0.6, 0.95)
+    camera_target: tuple[float, float, float] = (0.45, 0.0, 0.25)
     hand_close_time: float = 0.6
     arm_noise: float = 0.05
     render_camera: bool = True
@@ -56,6 +60,14 @@ class EnvConfig:
             f"need 0 < sim_dt <= ctrl_dt, got sim_dt={self.sim_dt}, ctrl_dt={self.ctrl_dt}",
         )
         require(self.camera_height >= 16 and self.camera_width >= 16, "camera must be at least 16x16 px")
+        for name in ("camera_pos", "camera_target"):
+            value = getattr(self, name)
+            require(
+                len(value) == 3 and all(math.isfinite(float(v)) for v in value),
+                f"{name} must be three finite numbers x y z [m], got {tuple(value)}",
+            )
+            setattr(self, name, tuple(float(v) for v in value))
+        require(self.camera_pos != self.camera_target, "camera_pos and camera_target must differ")
         require(self.hand_close_time > 0, "hand_close_time must be > 0 [s]")
         ctrl_rate = 1.0 / self.ctrl_dt
         require(

@@ -212,3 +212,21 @@ def test_a_batch_rollout_ends_where_stepping_the_env_does():
         np.testing.assert_allclose(final[p], ref, rtol=0, atol=1e-7)
     assert not np.allclose(final[0], final[1])
     env.close()
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_the_scene_camera_sees_the_hand_and_every_object_at_reset(task):
+    """A latent cost can only rank what the camera shows: at every reset pose the palm (and 10 cm
+    above it, where the fingers reach) and each task object project inside the scene image."""
+    from teleop.camera import project
+    from teleop.scene import SCENE_FOVY
+
+    env = _env(task)
+    cfg = env.config
+    for seed in range(8):
+        frame = env.reset(seed)
+        objects = np.asarray(frame.env_state, np.float64).reshape(-1, 7)[:, :3]
+        points = np.vstack([frame.wrist_pos, frame.wrist_pos + [0.0, 0.0, 0.10], objects])
+        px = project(points, cfg.camera_pos, cfg.camera_target, SCENE_FOVY, cfg.camera_height, cfg.camera_width)
+        inside = (px[:, 0] > 0) & (px[:, 0] < cfg.camera_width) & (px[:, 1] > 0) & (px[:, 1] < cfg.camera_height)
+        assert inside.all(), f"{task} seed {seed}: out of view at pixels {px[~inside].round(1).tolist()}"

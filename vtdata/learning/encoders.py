@@ -48,6 +48,11 @@ class EncoderTrainConfig:
         metric_loss: linear (distances scaled to a mean of 1 compared: far pairs dominate) or log (their
             logarithms compared: near pairs count as much) or rank (linear, and which of two frames is
             nearer a third ordered as their states are: how CEM ranks candidates against a goal).
+        candidates: Also train the scene encoder on the states a planner's candidates reach: from every
+            candidate_stride-th recorded frame, this many random plans drawn as CEM draws them run in
+            the simulator, their end frames (and, for objectives objects and metric, their object and
+            wrist positions) added to the recorded ones (0: recorded frames only).
+        candidate_stride: Recorded frames between the start states of those plans.
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -60,6 +65,8 @@ class EncoderTrainConfig:
     object_weight: float = 20.0
     metric_weight: float = 1.0
     metric_loss: str = field(default="linear", metadata={"choices": METRIC_LOSSES})
+    candidates: int = 0
+    candidate_stride: int = 30
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -72,6 +79,10 @@ class EncoderTrainConfig:
             raise VtdataError(f"Unknown --metric-loss {self.metric_loss!r}. Valid: {', '.join(METRIC_LOSSES)}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
+        if self.candidates < 0 or self.candidate_stride < 1:
+            raise VtdataError(
+                f"--candidates must be >= 0 and --candidate-stride >= 1, got {self.candidates} and {self.candidate_stride}"
+            )
         if self.steps < 1 or self.every < 1:
             raise VtdataError(f"--steps and --every must be >= 1, got {self.steps} and {self.every}")
         self.datasets = [Path(d) for d in self.datasets]
@@ -105,6 +116,15 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
                 )
             if config.objective == "metric":
                 states += list(privileged_positions(episode.columns)[:: config.every])
+        if config.candidates:
+            from vtdata.learning.candidates import candidate_frames
+
+            ends, points = candidate_frames(ds, config.candidates, config.candidate_stride, seed=config.seed)
+            scene += list(ends)
+            if config.objective in ("objects", "metric"):
+                weights += list(point_weights(ds, points, config.scene_hw, config.object_weight))
+            if config.objective == "metric":
+                states += list(points.reshape(len(points), -1))
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
     paths: dict[str, list[Path]] = {}
@@ -126,27 +146,35 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     return paths
 
 
+def recorded_points(columns: dict) -> np.ndarray:
+    """Per frame, each task object's position, then the wrist's ``(T, O + 1, 3)`` [m] (recorded state)."""
+    env = np.stack(list(columns[schema.ENV_KEY])).astype(np.float64)
+    wrist = np.stack(list(columns[schema.STATE_KEY]))[:, None, :3].astype(np.float64)
+    return np.concatenate([env.reshape(len(env), -1, 7)[..., :3], wrist], axis=1)
+
+
 def privileged_positions(columns: dict) -> np.ndarray:
     """Per frame, the task objects' and the wrist's positions ``(T, 3 (O + 1))`` [m] (recorded state)."""
-    env = np.stack(list(columns[schema.ENV_KEY])).astype(np.float64)
-    wrist = np.stack(list(columns[schema.STATE_KEY]))[:, :3].astype(np.float64)
-    return np.concatenate([env.reshape(len(env), -1, 7)[..., :3].reshape(len(env), -1), wrist], axis=1)
+    points = recorded_points(columns)
+    return points.reshape(len(points), -1)
 
 
 def object_weights(dataset: VtDataset, columns: dict, hw: tuple[int, int], weight: float) -> np.ndarray:
     """Per frame, a loss weight map ``(T, h, w)``: 1 everywhere plus ``weight`` at each task object's
     and the palm's projected position, falling off as a Gaussian about 4 cm wide at the object [m]."""
+    return point_weights(dataset, recorded_points(columns), hw, weight)
+
+
+def point_weights(dataset: VtDataset, points: np.ndarray, hw: tuple[int, int], weight: float) -> np.ndarray:
+    """:func:`object_weights` of world points ``(T, P, 3)`` [m] seen by ``dataset``'s scene camera."""
     from teleop.camera import project
     from teleop.scene import SCENE_FOVY
 
     cfg = dataset.env_config()
-    env = np.stack(list(columns[schema.ENV_KEY])).astype(np.float64)
-    wrist = np.stack(list(columns[schema.STATE_KEY]))[:, None, :3].astype(np.float64)
-    points = np.concatenate([env.reshape(len(env), -1, 7)[..., :3], wrist], axis=1)  # (T, O + 1, 3)
     h, w = hw
     cam_pos, cam_target = np.asarray(cfg.camera_pos), np.asarray(cfg.camera_target)
-    px = project(points, cam_pos, cam_target, SCENE_FOVY, h, w)  # (T, O + 1, 2) at the model's input size
-    depth = np.linalg.norm(points - cam_pos, axis=-1)  # (T, O + 1) [m]
+    px = project(points, cam_pos, cam_target, SCENE_FOVY, h, w)  # (T, P, 2) at the model's input size
+    depth = np.linalg.norm(points - cam_pos, axis=-1)  # (T, P) [m]
     focal = 0.5 * h / np.tan(np.deg2rad(SCENE_FOVY) / 2)
     sigma = np.maximum(focal * 0.04 / depth, 1.0)  # [px]
     rows, cols = np.mgrid[0:h, 0:w]

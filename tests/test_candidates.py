@@ -1,0 +1,76 @@
+"""Candidate-state frames for the scene encoder (``train-encoder --candidates``): the end states of
+CEM-drawn plans run in the simulator from recorded states, off the demonstrated path, rendered with
+their object and wrist positions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleop.env_config import EnvConfig
+from vtdata.collect.record import RecordConfig, record
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
+from vtdata.errors import VtdataError
+from vtdata.learning.candidates import action_chunks, candidate_frames
+from vtdata.learning.encoders import EncoderTrainConfig, recorded_points, train_encoders
+
+SMALL = EnvConfig(camera_height=48, camera_width=80)
+
+
+@pytest.fixture(scope="module")
+def pushed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("candidates") / "push"
+    record(RecordConfig(task="push", episodes=2, out=out, max_seconds=2.0, failure_rate=0.0), SMALL, progress=False)
+    return out
+
+
+def test_candidates_leave_the_demonstrated_path_and_carry_their_positions(pushed):
+    ds = VtDataset(pushed)
+    frames, points = candidate_frames(ds, per=4, stride=20, progress=False)
+    lengths = [len(ds.episode(e, []).columns["frame_index"]) for e in range(ds.total_episodes)]
+    starts = [t for n in lengths for t in range(0, n, 20)]
+    assert frames.shape == (4 * len(starts), 48, 80, 3) and frames.dtype == np.uint8
+    assert points.shape == (len(frames), 2, 3) and np.all(np.isfinite(points))  # the fruit, then the wrist
+    recorded = np.concatenate([recorded_points(ds.episode(e, []).columns)[::20] for e in range(ds.total_episodes)])
+    start_wrist = np.repeat(recorded[:, -1], 4, axis=0)
+    moved = np.linalg.norm(points[:, -1] - start_wrist, axis=1)  # 2 s of a CEM-drawn plan from each start
+    assert np.median(moved) > 0.03, "candidates end where they started"
+    spread = points[:4, -1].std(0).max()  # the 4 plans from one state end apart
+    assert spread > 0.01
+    assert len({f.tobytes() for f in frames[:4]}) == 4  # and look different
+    np.testing.assert_array_equal(candidate_frames(ds, per=4, stride=20, progress=False)[0], frames)  # seeded
+    with pytest.raises(VtdataError, match="must be >= 1"):
+        candidate_frames(ds, per=0, stride=20)
+
+
+def test_action_chunks_cut_every_start_phase_into_6_hz_steps():
+    episode = np.arange(12 * 8, dtype=np.float32).reshape(12, 8)
+    chunks = action_chunks([episode], fps=30.0)  # 5 frames per step; starts 0, 5 | 1, 6 | 2, 7 (3, 4: one step)
+    assert chunks.shape == (6, 5, 8)
+    np.testing.assert_array_equal(chunks[1], episode[5:10])
+    np.testing.assert_array_equal(chunks[2], episode[1:6])
+    with pytest.raises(VtdataError, match="long enough for two"):
+        action_chunks([episode[:3]], fps=30.0)
+
+
+def test_train_encoder_adds_the_candidate_frames(pushed, monkeypatch):
+    import vtwm.encoders
+
+    seen = {}
+    real = vtwm.encoders.train_autoencoder
+
+    def spy(ae, frames, steps, **kwargs):
+        seen[ae.name] = (len(frames), None if kwargs.get("states") is None else kwargs["states"].shape)
+        return real(ae, frames, steps, **kwargs)
+
+    monkeypatch.setattr(vtwm.encoders, "train_autoencoder", spy)
+    ds = VtDataset(pushed)
+    n = sum(len(ds.episode(e, []).columns["frame_index"][::3]) for e in range(ds.total_episodes))
+    starts = sum(len(range(0, len(ds.episode(e, []).columns["frame_index"]), 30)) for e in range(ds.total_episodes))
+    train_encoders(EncoderTrainConfig([pushed], steps=2, objective="metric", candidates=3))
+    assert seen["scene"] == (n + 3 * starts, (n + 3 * starts, 6))  # recorded + candidate frames, with positions
+    assert seen["tactile"][0] == 4 * n  # the tactile encoder trains on recorded frames only
+    with pytest.raises(VtdataError, match="--candidates must be >= 0"):
+        EncoderTrainConfig([pushed], candidates=-1)
+    assert schema.SCENE_KEY in ds.features
