@@ -17,12 +17,16 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--held-out-episodes", "1", "--encoder-steps", "10", "--objective", "objects", "--wm-steps", "6",
         "--continue-steps", "3", "--batch-size", "2", "--val-fraction", "0.5", "--trials", "1",
         "--population", "6", "--iterations", "1", "--horizon", "2", "--threads", "1",
+        "--encoder-candidates", "2", "--ranking-seeds", "1",
     ]  # fmt: skip
     assert cli_main(argv) == 0
     report = (out / "reports" / "report.md").read_text()
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
                     "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
         assert section in report
+    ranking = json.loads((out / "reports" / "ranking.json").read_text())
+    assert len(ranking["press_button"]["candidates"]["per_seed"]) == 1  # the oracle's candidates ranked, seed 10000
+    assert "not measured" not in report
     plan = json.loads((out / "reports" / "plan.json").read_text())
     assert set(plan["models"]) == {"oracle", "vt", "v", "copy-last"}
     assert plan["models"]["oracle"]["per_trial"][0]["start"] == "press"

@@ -48,6 +48,10 @@ class StudyConfig:
         held_out_episodes: Demonstrations of the held-out task added before training continues.
         encoder_steps: Optimizer steps of each offline autoencoder.
         objective: The scene autoencoder's objective: pixels, objects or metric (see train-encoder).
+        encoder_candidates: Candidate-state frames per start state the scene encoder also trains on
+            (train-encoder --candidates; 0: recorded frames only).
+        ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
+            first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
         wm_steps: Optimizer steps of each world model.
         continue_steps: Further steps when training continues with the held-out task's demonstrations.
         batch_size: World-model windows per step.
@@ -70,6 +74,8 @@ class StudyConfig:
     held_out_episodes: int = 20
     encoder_steps: int = 1500
     objective: str = "objects"
+    encoder_candidates: int = 0
+    ranking_seeds: int = 4
     wm_steps: int = 2000
     continue_steps: int = 500
     batch_size: int = 16
@@ -96,6 +102,10 @@ class StudyConfig:
 
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
+        if self.encoder_candidates < 0 or self.ranking_seeds < 0:
+            raise VtdataError(
+                f"encoder_candidates and ranking_seeds must be >= 0, got {self.encoder_candidates} and {self.ranking_seeds}"
+            )
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
         self.out = Path(self.out)
@@ -159,7 +169,10 @@ class Study:
         roots = [self.data(t) for t in self.cfg.tasks]
         if all(VtDataset(r).encoder_path("scene").is_file() for r in roots):
             return False
-        train_encoders(EncoderTrainConfig(roots, steps=self.cfg.encoder_steps, objective=self.cfg.objective))
+        cfg = EncoderTrainConfig(
+            roots, steps=self.cfg.encoder_steps, objective=self.cfg.objective, candidates=self.cfg.encoder_candidates
+        )
+        train_encoders(cfg)
         return True
 
     def _encode(self, root: Path) -> bool:
@@ -176,13 +189,18 @@ class Study:
         return any([self._encode(self.data(t)) for t in self.cfg.tasks])
 
     def stage_ranking(self) -> bool:
-        from vtdata.eval.encoders import latent_ranking
+        from vtdata.eval.encoders import candidate_ranking, latent_ranking
 
         path = self.reports / "ranking.json"
         if path.is_file():
             return False
         self.reports.mkdir(parents=True, exist_ok=True)
         ranking = {t: latent_ranking(self.data(t)) for t in self.cfg.tasks}
+        seeds = list(range(10000, 10000 + self.cfg.ranking_seeds))
+        for task in self.cfg.tasks if seeds else []:
+            ranking[task]["candidates"] = candidate_ranking(
+                self.data(task), task, seeds, self.cfg.population, self.cfg.horizon
+            )
         path.write_text(json.dumps(ranking, indent=2, default=float))
         return True
 

@@ -41,11 +41,20 @@ def _ranking_table(ranking: dict) -> str:
             f"{r['spearman_objects']:.3f}",
             f"{r['spearman_objects_and_wrist']:.3f}",
             str(r["episodes_with_moving_objects"]),
+            _candidates(r.get("candidates")),
         ]
         for t, r in ranking.items()
     ]
-    header = ["task", "Spearman(latent, objects)", "Spearman(latent, objects + wrist)", "episodes with moving objects"]
+    header = ["task", "Spearman(latent, objects)", "Spearman(latent, objects + wrist)", "episodes with moving objects",
+              "Spearman over the oracle's candidates (per seed)"]  # fmt: skip
     return markdown_table(header, rows)
+
+
+def _candidates(result: dict | None) -> str:
+    if not result:
+        return "not measured"
+    seeds = ", ".join(f"{r['spearman']:.2f}" for r in result["per_seed"])
+    return f"{result['spearman']:.2f} ({seeds})"
 
 
 def _imagination_table(study: Study) -> str:
@@ -96,7 +105,10 @@ def write_study_report(study: Study) -> Path:
     if ranking:
         text += ["## Does the latent cost rank states?", "Per episode, the rank correlation between each frame's "
                  "vision-latent distance to the episode's last frame and the task objects' (and wrist's) distance to "
-                 "where they end, averaged over episodes (1: the latent cost orders states exactly as the task does).",
+                 "where they end, averaged over episodes (1: the latent cost orders states exactly as the task does); "
+                 "and over the states a planner scores: from each of the first trials' start, the oracle's first "
+                 "CEM candidates run in the simulator, their latent cost ranked against their privileged distance "
+                 "to the first subgoal.",
                  "", _ranking_table(ranking)]  # fmt: skip
     text += ["## Imagination against copy-last", "On validation episodes (context 1): L1 of the imagined vision latents, "
              "the copy-last baseline's, and how much shuffling the actions across samples moves the imagination "
