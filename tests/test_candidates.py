@@ -44,6 +44,16 @@ def test_candidates_leave_the_demonstrated_path_and_carry_their_positions(pushed
         candidate_frames(ds, per=0, stride=20)
 
 
+def test_narrower_spreads_end_nearer_one_another(pushed):
+    ds = VtDataset(pushed)
+    _, points = candidate_frames(ds, per=4, stride=40, spreads=(1.0, 0.2), progress=False)
+    wrists = points[:, -1].reshape(-1, 2, 4, 3)  # (start states, spread, plan, xyz)
+    spread = wrists.std(axis=2).max(axis=-1)  # (start states, spread) [m]
+    assert np.all(spread[:, 1] < spread[:, 0]), spread
+    with pytest.raises(VtdataError, match="spreads must be > 0"):
+        candidate_frames(ds, per=2, stride=40, spreads=(0.0,))
+
+
 def test_action_chunks_cut_every_start_phase_into_6_hz_steps():
     episode = np.arange(12 * 8, dtype=np.float32).reshape(12, 8)
     chunks = action_chunks([episode], fps=30.0)  # 5 frames per step; starts 0, 5 | 1, 6 | 2, 7 (3, 4: one step)
@@ -73,4 +83,6 @@ def test_train_encoder_adds_the_candidate_frames(pushed, monkeypatch):
     assert seen["tactile"][0] == 4 * n  # the tactile encoder trains on recorded frames only
     with pytest.raises(VtdataError, match="--candidates must be >= 0"):
         EncoderTrainConfig([pushed], candidates=-1)
+    with pytest.raises(VtdataError, match="--candidate-spreads must be numbers > 0"):
+        EncoderTrainConfig([pushed], candidates=2, candidate_spreads=(1.0, -0.5))
     assert schema.SCENE_KEY in ds.features

@@ -45,16 +45,18 @@ def action_chunks(actions: list[np.ndarray], fps: float, rate: float = PLAN_RATE
 
 
 def candidate_frames(
-    ds: VtDataset, per: int, stride: int, seed: int = 0, progress: bool = True
+    ds: VtDataset, per: int, stride: int, seed: int = 0, progress: bool = True, spreads: tuple[float, ...] = (1.0,)
 ) -> tuple[np.ndarray, np.ndarray]:
     """The end frames of ``per`` CEM-drawn plans from every ``stride``-th recorded frame of ``ds``.
 
     Args:
         ds: A recorded dataset (its simulation settings, seeds and actions are replayed).
-        per: Plans per start state.
+        per: Plans per start state and spread.
         stride: Recorded frames between start states.
         seed: Seed of the plans.
         progress: Show a progress bar over episodes.
+        spreads: Multiples of CEM's initial spread to draw plans with (below 1: the narrower spreads of
+            its later iterations, whose candidates end close to one another).
 
     Returns:
         ``frames (N, H, W, 3)`` uint8 at the recording's camera size, and ``points (N, O + 1, 3)``:
@@ -71,6 +73,8 @@ def candidate_frames(
 
     if per < 1 or stride < 1:
         raise VtdataError(f"candidate plans per state and the stride must be >= 1, got {per} and {stride}")
+    if not spreads or min(spreads) <= 0:
+        raise VtdataError(f"candidate spreads must be > 0, got {list(spreads)}")
     episodes = [ds.episode(e, []).columns for e in range(ds.total_episodes)]
     actions = [np.stack(list(c[schema.ACTION_KEY])).astype(np.float32) for c in episodes]  # (T, 8) each
     scale = ActionScale.from_chunks(action_chunks(actions, ds.fps))
@@ -78,7 +82,9 @@ def candidate_frames(
     cfg = ds.env_config(render_camera=False, render_tactile=False)
     env = SimEnv(ds.task, cfg)
     camera = SceneCamera(env.model, SCENE_CAMERA, cfg.camera_height, cfg.camera_width)
-    batch = BatchRollout(env, per)
+    count = per * len(spreads)
+    batch = BatchRollout(env, count)
+    spread = torch.tensor(spreads, dtype=torch.float32).repeat_interleave(per)[:, None, None]  # (count, 1, 1)
     palm = env.model.site(PALM_SITE).id
     generator = torch.Generator().manual_seed(seed)
     frames: list[np.ndarray] = []
@@ -89,10 +95,10 @@ def candidate_frames(
             for t, action in enumerate(actions[e]):
                 if t % stride == 0:
                     state = env.snapshot()
-                    plans = cem.init_std * torch.randn((per, cem.horizon, 7), generator=generator)
-                    chunks = scale.to_chunks(plans.clamp(-cem.bound, cem.bound)).reshape(per, -1, 8)
+                    plans = spread * cem.init_std * torch.randn((count, cem.horizon, 7), generator=generator)
+                    chunks = scale.to_chunks(plans.clamp(-cem.bound, cem.bound)).reshape(count, -1, 8)
                     batch.run(state, chunks.numpy().astype(np.float64))
-                    for p in range(per):
+                    for p in range(count):
                         batch.load(p)
                         frames.append(camera.render(env.data, env.task.decorate_scene))
                         objects = np.asarray(env.task.environment_state(env.data), np.float64).reshape(-1, 7)[:, :3]

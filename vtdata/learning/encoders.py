@@ -53,6 +53,8 @@ class EncoderTrainConfig:
             the simulator, their end frames (and, for objectives objects and metric, their object and
             wrist positions) added to the recorded ones (0: recorded frames only).
         candidate_stride: Recorded frames between the start states of those plans.
+        candidate_spreads: Multiples of CEM's initial spread those plans are drawn with, ``candidates``
+            plans each (below 1: the narrower spreads of CEM's later iterations, ending near one another).
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -67,6 +69,7 @@ class EncoderTrainConfig:
     metric_loss: str = field(default="linear", metadata={"choices": METRIC_LOSSES})
     candidates: int = 0
     candidate_stride: int = 30
+    candidate_spreads: tuple[float, ...] = (1.0,)
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -79,6 +82,9 @@ class EncoderTrainConfig:
             raise VtdataError(f"Unknown --metric-loss {self.metric_loss!r}. Valid: {', '.join(METRIC_LOSSES)}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
+        self.candidate_spreads = tuple(float(v) for v in self.candidate_spreads)
+        if not self.candidate_spreads or not all(v > 0 for v in self.candidate_spreads):
+            raise VtdataError(f"--candidate-spreads must be numbers > 0, got {list(self.candidate_spreads)}")
         if self.candidates < 0 or self.candidate_stride < 1:
             raise VtdataError(
                 f"--candidates must be >= 0 and --candidate-stride >= 1, got {self.candidates} and {self.candidate_stride}"
@@ -119,7 +125,9 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         if config.candidates:
             from vtdata.learning.candidates import candidate_frames
 
-            ends, points = candidate_frames(ds, config.candidates, config.candidate_stride, seed=config.seed)
+            ends, points = candidate_frames(
+                ds, config.candidates, config.candidate_stride, seed=config.seed, spreads=config.candidate_spreads
+            )
             scene += list(ends)
             if config.objective in ("objects", "metric"):
                 weights += list(point_weights(ds, points, config.scene_hw, config.object_weight))
