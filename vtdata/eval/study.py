@@ -73,8 +73,8 @@ class StudyConfig:
     held_out: str = "rack_plate"
     held_out_episodes: int = 20
     encoder_steps: int = 1500
-    objective: str = "objects"
-    encoder_candidates: int = 0
+    objective: str = "metric"
+    encoder_candidates: int = 6
     ranking_seeds: int = 4
     wm_steps: int = 2000
     continue_steps: int = 500
