@@ -226,7 +226,7 @@ def test_the_scene_camera_sees_the_hand_and_every_object_at_reset(task):
     for seed in range(8):
         frame = env.reset(seed)
         objects = np.asarray(frame.env_state, np.float64).reshape(-1, 7)[:, :3]
-        points = np.vstack([frame.wrist_pos, frame.wrist_pos + [0.0, 0.0, 0.10], objects])
+        points = np.vstack([frame.wrist_pos, frame.wrist_pos + np.array([0.0, 0.0, 0.10]), objects])
         px = project(points, cfg.camera_pos, cfg.camera_target, SCENE_FOVY, cfg.camera_height, cfg.camera_width)
         inside = (px[:, 0] > 0) & (px[:, 0] < cfg.camera_width) & (px[:, 1] > 0) & (px[:, 1] < cfg.camera_height)
         assert inside.all(), f"{task} seed {seed}: out of view at pixels {px[~inside].round(1).tolist()}"
