@@ -14,6 +14,7 @@ with the figures.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -26,10 +27,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from teleop.env import EnvConfig
-from vtdata.collect.parallel import merge_shards, record_shard, shards_root
-from vtdata.collect.record import RecordConfig, plan_jobs
+from vtdata.collect.parallel import merge_shards, open_output, record_shard, shards_root
+from vtdata.collect.record import RecordConfig
 from vtdata.dataset.reader import VtDataset
-from vtdata.dataset.recorder import Recorder
 
 STEPS = ("aggregate_datasets", "fix_episode_file_indices", "_carry_files", "_check_merged", "_shard_sources")
 
@@ -67,8 +67,8 @@ def main() -> None:
     env_config = EnvConfig()
     try:
         # the jobs of a fresh output (nothing recorded yet), recorded into one template shard
-        with Recorder(work / "plan", _spec(env_config)) as recorder:
-            jobs = plan_jobs(config, recorder)
+        recorder, _, jobs = open_output(dataclasses.replace(config, out=work / "plan"), env_config)
+        recorder.close()
         start = time.perf_counter()
         record_shard(work / "template", jobs, config, env_config)
         print(f"recorded a {args.per_shard}-episode shard in {time.perf_counter() - start:.1f} s", flush=True)
@@ -102,17 +102,6 @@ def main() -> None:
         print(json.dumps({"per_shard": args.per_shard, "seconds": args.seconds, "rows": rows}))
     finally:
         shutil.rmtree(work, ignore_errors=True)
-
-
-def _spec(env_config: EnvConfig):
-    from teleop.env import SimEnv
-    from vtdata.collect.record import recording_spec
-
-    env = SimEnv("push", env_config)
-    try:
-        return recording_spec(env)
-    finally:
-        env.close()
 
 
 if __name__ == "__main__":

@@ -63,6 +63,14 @@ def write_cache(
     return folder
 
 
+def step_starts(start: int, end: int, stride: int) -> list[np.ndarray]:
+    """The frames ``start .. end - 1`` of one episode cut into steps of ``stride`` frames: per start
+    phase, the frames that begin a step with a full action chunk after them (phases of fewer than two
+    steps are left out)."""
+    starts = [np.arange(start + phase, end - stride + 1, stride) for phase in range(stride)]
+    return [idx for idx in starts if len(idx) >= 2]
+
+
 def load_cache(
     folder: Path, rate: float = 6.0, use_tactile: bool = True, tactile_frames: bool = False
 ) -> LatentEpisodes:
@@ -98,10 +106,7 @@ def load_cache(
     out = LatentEpisodes([], [], [], identity=json.dumps(info["identities"], sort_keys=True))
     start = 0
     for episode, end in enumerate(ends):
-        for phase in range(stride):
-            idx = np.arange(start + phase, end - stride + 1, stride)  # steps with a full action chunk after them
-            if len(idx) < 2:
-                continue
+        for idx in step_starts(start, int(end), stride):
             out.vision.append(np.asarray(vision[idx], dtype=np.float32))
             if tactile is not None:
                 out.tactile.append(np.asarray(tactile[idx], dtype=np.float32))

@@ -196,11 +196,12 @@ class Study:
             return False
         self.reports.mkdir(parents=True, exist_ok=True)
         ranking = {t: latent_ranking(self.data(t)) for t in self.cfg.tasks}
-        seeds = list(range(10000, 10000 + self.cfg.ranking_seeds))
-        for task in self.cfg.tasks if seeds else []:
-            ranking[task]["candidates"] = candidate_ranking(
-                self.data(task), task, seeds, self.cfg.population, self.cfg.horizon
-            )
+        seeds = list(range(10000, 10000 + self.cfg.ranking_seeds))  # none: not measured
+        if seeds:
+            for task in self.cfg.tasks:
+                ranking[task]["candidates"] = candidate_ranking(
+                    self.data(task), task, seeds, self.cfg.population, self.cfg.horizon
+                )
         path.write_text(json.dumps(ranking, indent=2, default=float))
         return True
 

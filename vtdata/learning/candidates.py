@@ -32,13 +32,14 @@ def action_chunks(actions: list[np.ndarray], fps: float, rate: float = PLAN_RATE
     """The recorded actions of each episode cut into ``rate`` Hz chunks ``(N, fps / rate, 8)``, every
     start phase of at least two steps, as :func:`vtwm.latents.load_cache` cuts them for the world
     models and the planner (whose action scale is fitted to them)."""
+    from vtwm.latents import step_starts
+
     stride = round(fps / rate)
-    chunks = []
-    for episode in actions:
-        for phase in range(stride):
-            starts = range(phase, len(episode) - stride + 1, stride)
-            if len(starts) >= 2:
-                chunks.append(np.stack([episode[i : i + stride] for i in starts]))
+    chunks = [
+        np.stack([episode[i : i + stride] for i in idx])
+        for episode in actions
+        for idx in step_starts(0, len(episode), stride)
+    ]
     if not chunks:
         raise VtdataError(f"no episode is long enough for two {rate:g} Hz steps ({2 * stride} frames)")
     return np.concatenate(chunks).astype(np.float32)

@@ -109,6 +109,13 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     weights: list[np.ndarray] = []
     states: list[np.ndarray] = []
     for ds in datasets:
+
+        def add_states(points: np.ndarray, ds: VtDataset = ds) -> None:  # (T, O + 1, 3) of frames just added
+            if config.objective in ("objects", "metric"):
+                weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight))
+            if config.objective == "metric":
+                states.extend(points.reshape(len(points), -1))
+
         cameras = [schema.SCENE_KEY, *(schema.tactile_key(f) for f in ds.fingers)]
         for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
             episode = ds.episode(e, cameras)
@@ -116,12 +123,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             scene += list(videos[schema.SCENE_KEY][:: config.every])
             for key in cameras[1:]:
                 tactile += list(videos[key][:: config.every])
-            if config.objective in ("objects", "metric"):
-                weights += list(
-                    object_weights(ds, episode.columns, config.scene_hw, config.object_weight)[:: config.every]
-                )
-            if config.objective == "metric":
-                states += list(privileged_positions(episode.columns)[:: config.every])
+            add_states(recorded_points(episode.columns)[:: config.every])
         if config.candidates:
             from vtdata.learning.candidates import candidate_frames
 
@@ -129,10 +131,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
                 ds, config.candidates, config.candidate_stride, seed=config.seed, spreads=config.candidate_spreads
             )
             scene += list(ends)
-            if config.objective in ("objects", "metric"):
-                weights += list(point_weights(ds, points, config.scene_hw, config.object_weight))
-            if config.objective == "metric":
-                states += list(points.reshape(len(points), -1))
+            add_states(points)
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
     paths: dict[str, list[Path]] = {}
@@ -161,20 +160,10 @@ def recorded_points(columns: dict) -> np.ndarray:
     return np.concatenate([env.reshape(len(env), -1, 7)[..., :3], wrist], axis=1)
 
 
-def privileged_positions(columns: dict) -> np.ndarray:
-    """Per frame, the task objects' and the wrist's positions ``(T, 3 (O + 1))`` [m] (recorded state)."""
-    points = recorded_points(columns)
-    return points.reshape(len(points), -1)
-
-
-def object_weights(dataset: VtDataset, columns: dict, hw: tuple[int, int], weight: float) -> np.ndarray:
-    """Per frame, a loss weight map ``(T, h, w)``: 1 everywhere plus ``weight`` at each task object's
-    and the palm's projected position, falling off as a Gaussian about 4 cm wide at the object [m]."""
-    return point_weights(dataset, recorded_points(columns), hw, weight)
-
-
 def point_weights(dataset: VtDataset, points: np.ndarray, hw: tuple[int, int], weight: float) -> np.ndarray:
-    """:func:`object_weights` of world points ``(T, P, 3)`` [m] seen by ``dataset``'s scene camera."""
+    """Per frame, a loss weight map ``(T, h, w)``: 1 everywhere plus ``weight`` at each of the world
+    points ``(T, P, 3)`` [m] (the task objects and the palm) as ``dataset``'s scene camera sees them,
+    falling off as a Gaussian about 4 cm wide at the point."""
     from teleop.camera import project
     from teleop.scene import SCENE_FOVY
 
