@@ -108,6 +108,15 @@ def test_the_ranking_and_log_losses_read_only_the_order_and_ratios_of_distances(
 def test_bad_settings_and_missing_weights_are_clear(tmp_path):
     with pytest.raises(VtwmError, match="divisible by 2\\*\\*levels = 16"):
         ConvAEConfig(input_hw=(50, 64))
+    from vtdata.errors import VtdataError
+    from vtdata.eval.study import StudyConfig
+    from vtdata.learning.encoders import EncoderTrainConfig
+
+    # refused at the command's start, before a frame is read or a stage runs
+    with pytest.raises(VtdataError, match=r"--scene-hw 50 70: .* \(such as 64 96 or 96 160\)"):
+        StudyConfig(scene_hw=(50, 70))
+    with pytest.raises(VtdataError, match="--tactile-hw takes a height and a width > 0"):
+        EncoderTrainConfig([tmp_path], tactile_hw=(0, 64))
     with pytest.raises(WeightsNotFound, match="vtdata train-encoder"):
         ConvAutoencoder.load(tmp_path / "nope.pt")
 

@@ -187,6 +187,29 @@ def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
     }
 
 
+def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(runs, tmp_path):
+    from vtdata.errors import VtdataError
+    from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+    from vtwm.cem import CEMConfig
+
+    cem = CEMConfig(population=8, iterations=2, horizon=3)
+    base = {"task": "push", "attempts": 1, "protocol": "final", "max_demo_seconds": 2.0, "cem": cem}
+    log = tmp_path / "vt.trials.jsonl"
+    first = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=2), progress=False, log=log)
+    with log.open("a") as f:
+        f.write('{"trial": 2, "row": {"seed": 10')  # the line a kill cut short
+    # the same evaluation with a third trial: the two finished ones are read back, not run again
+    both = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=3, workers=2), progress=False, log=log)
+    assert both["per_trial"][:2] == first["per_trial"]  # timings included: not rerun
+    fresh = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=3), progress=False)
+    assert _untimed(both["per_trial"]) == _untimed(fresh["per_trial"])
+    assert len(log.read_text().splitlines()) == 1 + 3  # the header and the trials, the cut line dropped
+    with pytest.raises(VtdataError, match="differs in: attempts"):  # trials of another evaluation are not mixed in
+        evaluate_plans(runs["vt"], PlanEvalConfig(**{**base, "attempts": 2}, trials=3), progress=False, log=log)
+    restart = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=1), progress=False, log=log, resume=False)
+    assert restart["per_trial"][0]["plan_time_s"] != first["per_trial"][0]["plan_time_s"]  # run again
+
+
 def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
     from vtdata.eval.encoders import candidate_ranking
 

@@ -17,7 +17,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--held-out-episodes", "1", "--encoder-steps", "10", "--objective", "objects", "--wm-steps", "6",
         "--continue-steps", "3", "--batch-size", "2", "--val-fraction", "0.5", "--trials", "1",
         "--population", "6", "--iterations", "1", "--horizon", "2", "--threads", "1",
-        "--encoder-candidates", "2", "--ranking-seeds", "1",
+        "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48",
     ]  # fmt: skip
     assert cli_main(argv) == 0
     report = (out / "reports" / "report.md").read_text()
@@ -32,6 +32,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     assert plan["models"]["oracle"]["per_trial"][0]["start"] == "press"
     held = json.loads((out / "reports" / "held_out.json").read_text())
     assert held["models"]["vt"]["trained_on_task"]  # training continued with the held-out demonstrations
+    assert not list((out / "reports").rglob("*.trials.jsonl"))  # each task's trial log gone once its report is written
     stages = json.loads((out / "stages.json").read_text())
     assert set(stages) >= {"record", "encoders", "encode", "train", "plan", "held_out", "report"}
     # a second run finds everything done: only the report is rewritten

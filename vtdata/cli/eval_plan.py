@@ -43,6 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--view", action="store_true", help="log each trial's first plan, imagined vs executed, to Rerun"
     )
     parser.add_argument("--save", type=Path, help="with --view: write the recording to this .rrd file")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the trials an earlier run with the same OUT and settings finished (each trial is kept in "
+        "OUT's folder as OUT-stem.TASK.NAME.trials.jsonl as it finishes, until the report is written)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -69,15 +75,21 @@ def run(args: argparse.Namespace) -> int:
         )
         for task in dict.fromkeys(args.task)
     }
+    logs = []
     for task, cfg in configs.items():
         models = {}
         for name, ckpt in zip(model_names(args.checkpoint), args.checkpoint, strict=True):
             trace = traces.setdefault(f"{task}/{name}" if len(args.task) > 1 else name, [])
-            models[name] = evaluate_plans(ckpt, cfg, args.dataset, trace=trace if view else None)
+            logs.append(args.out.with_name(f"{args.out.stem}.{task}.{name}.trials.jsonl"))
+            models[name] = evaluate_plans(
+                ckpt, cfg, args.dataset, trace=trace if view else None, log=logs[-1], resume=args.resume
+            )
             roots.append(Path(models[name]["dataset"]))
         reports[task] = plan_report(task, cfg.trials, cfg.mpc, models)
     report = reports[args.task[0]] if len(reports) == 1 else tasks_plan_report(reports)
     paths = write_report(report, args.out, plan_markdown(report), plan_plot(report))
+    for log in logs:  # every trial is in the report now
+        log.unlink(missing_ok=True)
     if view:
         from vtdata.eval.view import view_plans
 

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -46,6 +47,9 @@ from vtdata.eval.planners import (
     state_distance,
 )
 from vtwm.cem import ActionScale, CEMConfig
+
+if TYPE_CHECKING:
+    from vtdata.eval.trial_log import TrialLog
 
 logger = logging.getLogger(__name__)
 
@@ -288,20 +292,34 @@ def evaluate_plans(
     dataset: Path | list[Path] | None = None,
     progress: bool = True,
     trace: list[dict] | None = None,
+    log: Path | None = None,
+    resume: bool = True,
 ) -> dict:
     """Run ``cfg.trials`` trials with one checkpoint (or a reference planner: ``oracle``, ``copy-last``,
     ``random``, observed through ``dataset``'s encoders); the per-model part of a report.
 
     With ``cfg.workers`` > 1 the trials run in that many processes (each trial depends only on its
-    seed, so the rows are those of one process; only the timings differ)."""
+    seed, so the rows are those of one process; only the timings differ). With ``log``, each trial is
+    kept there as it finishes (:class:`~vtdata.eval.trial_log.TrialLog`) and, with ``resume``, the
+    trials already there are not run again: a killed evaluation continues where it stopped."""
+    import dataclasses
+
+    from vtdata.eval.trial_log import TrialLog, identity
+
     spec = str(checkpoint)
     t0 = time.perf_counter()
-    if cfg.workers > 1 and cfg.trials > 1:
+    ident = identity(spec, {**dataclasses.asdict(cfg), "dataset": dataset})
+    trials = TrialLog(log, ident, resume) if log is not None else _MemoryLog()
+    todo = [k for k in range(cfg.trials) if k not in trials.rows]
+    if todo and cfg.workers > 1 and len(todo) > 1:
         if trace is not None:
             raise VtdataError("--view logs the trials of one process; drop it or use --workers 1")
-        rows, about = _parallel_trials(spec, cfg, dataset, progress)
-    else:
-        rows, about = _run_trials(spec, cfg, dataset, range(cfg.trials), progress, trace)
+        _parallel_trials(spec, cfg, dataset, todo, trials, progress)
+    elif todo:
+        _run_trials(spec, cfg, dataset, todo, progress, trace, trials.add)
+    rows = [trials.rows[k] for k in range(cfg.trials)]
+    about = trials.about
+    assert about is not None
     successes = sum(r["success"] for r in rows)
     subgoals = [s for r in rows for s in r["subgoals"]]
     return {
@@ -324,28 +342,43 @@ def evaluate_plans(
     }
 
 
+class _MemoryLog:
+    """The finished trials of an evaluation without a log file."""
+
+    def __init__(self) -> None:
+        self.rows: dict[int, dict] = {}
+        self.about: dict | None = None
+
+    def add(self, trial: int, row: dict, about: dict) -> None:
+        self.rows[trial], self.about = row, about
+
+
 def _parallel_trials(
-    spec: str, cfg: PlanEvalConfig, dataset: Path | list[Path] | None, progress: bool
-) -> tuple[list[dict], dict]:
-    """Each trial in a pool of ``cfg.workers`` spawned processes (torch and physics one thread each)."""
+    spec: str,
+    cfg: PlanEvalConfig,
+    dataset: Path | list[Path] | None,
+    todo: list[int],
+    trials: _MemoryLog | TrialLog,
+    progress: bool,
+) -> None:
+    """Each trial of ``todo`` in a pool of ``cfg.workers`` spawned processes (torch and physics one
+    thread each), kept in ``trials`` as it finishes."""
     import dataclasses
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     one = dataclasses.replace(cfg, workers=1, threads=1)
-    by_trial: dict[int, tuple[list[dict], dict]] = {}
-    bar = tqdm(total=cfg.trials, desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec} x{cfg.workers}",
+    bar = tqdm(total=len(todo), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec} x{cfg.workers}",
                disable=not progress)  # fmt: skip
     with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
-        futures = {pool.submit(_run_trials, spec, one, dataset, [k], False, None): k for k in range(cfg.trials)}
+        futures = {pool.submit(_run_trials, spec, one, dataset, [k], False, None): k for k in todo}
         try:
             for future in as_completed(futures):
-                by_trial[futures[future]] = future.result()
+                rows, about = future.result()
+                trials.add(futures[future], rows[0], about)
                 bar.update(1)
         finally:
             bar.close()
-    rows = [by_trial[k][0][0] for k in range(cfg.trials)]
-    return rows, by_trial[0][1]
 
 
 def _one_thread() -> None:
@@ -359,9 +392,11 @@ def _run_trials(
     trials: Iterable[int],
     progress: bool,
     trace: list[dict] | None,
+    done: Callable[[int, dict, dict], None] | None = None,
 ) -> tuple[list[dict], dict]:
     """Trials ``cfg.seed + k`` for each ``k`` of ``trials``: their rows, and what the report says about
-    the planner (name, tactile use, action scale, dataset)."""
+    the planner (name, tactile use, action scale, dataset); ``done(k, row, about)`` is called as each
+    trial finishes."""
     from vtdata.learning.cache import load_caches
     from vtwm.checkpoint import load_model
 
@@ -389,19 +424,28 @@ def _run_trials(
     if cfg.goal_dataset is not None:
         phases = planning_episode(env, cfg.protocol).subgoals
         goals = dataset_goals(cfg.goal_dataset, cfg.task, phases)
+    about = {"planner": planner.name, "use_tactile": encoder.use_tactile, "action_scale": scale.to_dict(),
+             "dataset": str(root), "trained_on_task": trained_on_task}  # fmt: skip
     rows = []
     try:
         for k in tqdm(
             list(trials), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec}", disable=not progress
         ):
             images = goals[k % len(goals)] if goals is not None else None
-            rows.append(run_trial(env, encoder, planner, cfg.seed + k, cfg, images, trace))
+            rows.append(_plain_row(run_trial(env, encoder, planner, cfg.seed + k, cfg, images, trace)))
+            if done is not None:
+                done(k, rows[-1], about)
     finally:
         env.close()
         planner.close()
-    about = {"planner": planner.name, "use_tactile": encoder.use_tactile, "action_scale": scale.to_dict(),
-             "dataset": str(root), "trained_on_task": trained_on_task}  # fmt: skip
     return rows, about
+
+
+def _plain_row(row: dict) -> dict:
+    """``row`` as JSON would give it back (plain bools and floats), so a resumed trial reads the same."""
+    import json
+
+    return json.loads(json.dumps(row, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
 
 
 def _cache_identity(root: Path) -> str:

@@ -47,6 +47,9 @@ class StudyConfig:
         held_out: The held-out task (its demonstrations are added only for the last stage).
         held_out_episodes: Demonstrations of the held-out task added before training continues.
         encoder_steps: Optimizer steps of each offline autoencoder.
+        scene_hw: (height, width) the scene encoder sees [px] (train-encoder --scene-hw): 96 x 160 is
+            what let the oracle plan push through the latent cost (4/6 against 0/6 at 64 x 96, README),
+            for 2x the encoder's training time and 2.5x the world models' vision tokens.
         objective: The scene autoencoder's objective: pixels, objects or metric (see train-encoder).
         encoder_candidates: Candidate-state frames per start state the scene encoder also trains on
             (train-encoder --candidates; 0: recorded frames only).
@@ -73,6 +76,7 @@ class StudyConfig:
     held_out: str = "rack_plate"
     held_out_episodes: int = 20
     encoder_steps: int = 1500
+    scene_hw: tuple[int, int] = (96, 160)
     objective: str = "metric"
     encoder_candidates: int = 6
     ranking_seeds: int = 4
@@ -98,7 +102,7 @@ class StudyConfig:
         bad = [p for p in self.planners if p not in (*PLANNERS, "random")]
         if bad:
             raise VtdataError(f"Unknown planner(s) {bad}. Valid: {', '.join((*PLANNERS, 'random'))}")
-        from vtdata.learning.encoders import OBJECTIVES
+        from vtdata.learning.encoders import OBJECTIVES, check_frame_sizes
 
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
@@ -108,6 +112,7 @@ class StudyConfig:
             )
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
+        check_frame_sizes(self.scene_hw)
         self.out = Path(self.out)
 
 
@@ -170,7 +175,11 @@ class Study:
         if all(VtDataset(r).encoder_path("scene").is_file() for r in roots):
             return False
         cfg = EncoderTrainConfig(
-            roots, steps=self.cfg.encoder_steps, objective=self.cfg.objective, candidates=self.cfg.encoder_candidates
+            roots,
+            steps=self.cfg.encoder_steps,
+            scene_hw=tuple(self.cfg.scene_hw),  # type: ignore[arg-type]
+            objective=self.cfg.objective,
+            candidates=self.cfg.encoder_candidates,
         )
         train_encoders(cfg)
         return True
@@ -259,11 +268,12 @@ class Study:
             if planner in ("oracle", "copy-last", "random")
             else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         )
-        result = evaluate_plans(
-            spec, cfg, roots if planner in ("oracle", "copy-last", "random") else None, self.progress
-        )
+        log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
+        dataset = roots if planner in ("oracle", "copy-last", "random") else None
+        result = evaluate_plans(spec, cfg, dataset, self.progress, log=log)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(result, indent=2, default=_plain))
+        log.unlink()
         return True
 
     def stage_plan(self) -> bool:

@@ -92,6 +92,21 @@ class EncoderTrainConfig:
         if self.steps < 1 or self.every < 1:
             raise VtdataError(f"--steps and --every must be >= 1, got {self.steps} and {self.every}")
         self.datasets = [Path(d) for d in self.datasets]
+        check_frame_sizes(self.scene_hw, self.tactile_hw)
+
+
+def check_frame_sizes(scene_hw: tuple[int, int], tactile_hw: tuple[int, int] = (48, 64)) -> None:
+    """Raise, before any frame is read, when the autoencoders cannot take these sizes [px]."""
+    from vtwm.encoders import ConvAEConfig
+    from vtwm.errors import VtwmError
+
+    for flag, hw in (("--scene-hw", scene_hw), ("--tactile-hw", tactile_hw)):
+        if len(hw) != 2 or min(hw) < 1:
+            raise VtdataError(f"{flag} takes a height and a width > 0 [px], got {' '.join(map(str, hw))}")
+        try:
+            ConvAEConfig(input_hw=(int(hw[0]), int(hw[1])))
+        except VtwmError as e:
+            raise VtdataError(f"{flag} {' '.join(map(str, hw))}: {e} (such as 64 96 or 96 160)") from None
 
 
 def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:

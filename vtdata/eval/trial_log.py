@@ -1,0 +1,84 @@
+"""Finished planning trials kept on disk as they finish, so a killed evaluation resumes where it stopped.
+
+One JSON line per finished trial, after a header line naming what the trials were run with (the
+checkpoint and the evaluation settings that change a trial's outcome). Reopened with the same header,
+the finished trials are kept and only the others run; with a different one it refuses, naming what
+differs, rather than mixing trials of two evaluations in one report.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from vtdata.errors import VtdataError
+
+logger = logging.getLogger(__name__)
+
+# settings that only change how fast the trials run, not their rows
+_NOT_IDENTITY = ("workers", "threads", "trials")
+
+
+def identity(checkpoint: str, config: dict[str, Any]) -> dict[str, Any]:
+    """What a trial's row depends on: the planner and every evaluation setting but the speed ones."""
+    kept = {k: v for k, v in config.items() if k not in _NOT_IDENTITY}
+    return json.loads(json.dumps({"checkpoint": checkpoint, **kept}, default=str))
+
+
+class TrialLog:
+    """The finished trials of one (checkpoint, settings) evaluation in ``path`` (JSON lines).
+
+    Args:
+        path: The log file; created with its header when missing (or when ``resume`` is False).
+        ident: :func:`identity` of the evaluation.
+        resume: Keep the trials already in ``path`` (False: start it again).
+    """
+
+    def __init__(self, path: Path, ident: dict[str, Any], resume: bool = True) -> None:
+        self.path, self.ident = Path(path), ident
+        self.rows: dict[int, dict] = {}
+        self.about: dict | None = None
+        if resume and self.path.is_file():
+            self._read()
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text(json.dumps({"header": ident}) + "\n")
+
+    def _read(self) -> None:
+        text = self.path.read_text()
+        if not text.endswith("\n"):  # the line a kill cut short: dropped, that trial runs again
+            logger.warning("%s: dropping an unfinished last line", self.path)
+            text = text[: text.rfind("\n") + 1]
+            self.path.write_text(text)
+        lines = text.splitlines()
+        if not lines:  # killed before its header was written
+            self.path.write_text(json.dumps({"header": self.ident}) + "\n")
+            return
+        header = json.loads(lines[0]).get("header")
+        if header != self.ident:
+            differ = sorted(k for k in {*header, *self.ident} if header.get(k) != self.ident.get(k))
+            raise VtdataError(
+                f"{self.path} holds trials of another evaluation (differs in: {', '.join(differ) or 'its header'}); "
+                "run with the same settings to resume it, or delete it to start again"
+            )
+        for line in lines[1:]:
+            entry = json.loads(line)
+            self.rows[int(entry["trial"])] = entry["row"]
+            self.about = entry["about"]
+        if self.rows:
+            logger.info("%s: %d finished trial(s) kept", self.path, len(self.rows))
+
+    def add(self, trial: int, row: dict, about: dict) -> None:
+        """Keep one finished trial (appended and flushed at once)."""
+        self.rows[trial], self.about = row, about
+        with self.path.open("a") as f:
+            f.write(json.dumps({"trial": trial, "row": row, "about": about}, default=_plain) + "\n")
+            f.flush()
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)
