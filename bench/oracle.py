@@ -29,8 +29,9 @@ from vtdata.cli import main as cli_main
 from vtdata.collect.record import RecordConfig, record
 from vtdata.dataset.reader import VtDataset
 from vtdata.eval.observe import LiveEncoder
-from vtdata.eval.plan import PlanEvalConfig, _cache_identity, make_planner, setup_trial
+from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
 from vtdata.eval.planners import Goal, Observation
+from vtdata.eval.trials import cache_identity
 from vtdata.learning.cache import load_caches
 from vtwm.cem import ActionScale, CEMConfig
 
@@ -54,7 +55,7 @@ def main() -> None:
     root = args.dataset or small_dataset(args.task)
     cem = CEMConfig()
     scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
-    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)})
+    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)})
     env = SimEnv(args.task, VtDataset(root).env_config(render_tactile=False))
     cfg = PlanEvalConfig(task=args.task, cem=cem, threads=args.threads)
     demo = setup_trial(env, cfg, args.seed)

@@ -173,7 +173,8 @@ def _untimed(rows: list[dict]) -> list[dict]:
 
 
 def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
-    from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.trials import evaluate_plans
     from vtwm.cem import CEMConfig
 
     cem = CEMConfig(population=8, iterations=2, horizon=3)
@@ -189,7 +190,8 @@ def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
 
 def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(runs, tmp_path):
     from vtdata.errors import VtdataError
-    from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.trials import evaluate_plans
     from vtwm.cem import CEMConfig
 
     cem = CEMConfig(population=8, iterations=2, horizon=3)
@@ -208,6 +210,9 @@ def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(ru
         evaluate_plans(runs["vt"], PlanEvalConfig(**{**base, "attempts": 2}, trials=3), progress=False, log=log)
     restart = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=1), progress=False, log=log, resume=False)
     assert restart["per_trial"][0]["plan_time_s"] != first["per_trial"][0]["plan_time_s"]  # run again
+    with pytest.raises(VtdataError, match="needs --dataset"):  # failed before its first trial: no log left
+        evaluate_plans("oracle", PlanEvalConfig(**base, trials=1), progress=False, log=tmp_path / "none.jsonl")
+    assert not (tmp_path / "none.jsonl").exists()
 
 
 def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):

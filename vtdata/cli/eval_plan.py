@@ -55,8 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from teleop.errors import InvalidName
     from teleop.tasks import names as task_names
-    from vtdata.eval.plan import evaluate_plans
     from vtdata.eval.report import model_names, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
+    from vtdata.eval.trials import evaluate_plans
 
     for task in args.task:  # every name checked before the first trial runs
         if task not in task_names():

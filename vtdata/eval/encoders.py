@@ -97,8 +97,9 @@ def candidate_ranking(
 
     from teleop.env import SimEnv
     from vtdata.eval.observe import LiveEncoder
-    from vtdata.eval.plan import PlanEvalConfig, _cache_identity, make_planner, setup_trial
+    from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
     from vtdata.eval.planners import Goal, Observation
+    from vtdata.eval.trials import cache_identity
     from vtdata.learning.cache import load_caches
     from vtwm.cem import ActionScale, CEMConfig
 
@@ -108,7 +109,7 @@ def candidate_ranking(
     latent_cfg = PlanEvalConfig(task=task, cem=cem, subgoal_every=subgoal_every)
     oracle = make_planner("oracle", latent_cfg, root, scale)
     privileged = make_planner("oracle", PlanEvalConfig(task=task, cem=cem, cost="privileged"), root, scale)
-    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": _cache_identity(root)})
+    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)})
     env = SimEnv(task, ds.env_config(render_tactile=False))
     rows: list[dict] = []
     try:

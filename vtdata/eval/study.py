@@ -253,7 +253,8 @@ class Study:
         return True
 
     def _plan(self, task: str, planner: str, run_suffix: str = "") -> bool:
-        from vtdata.eval.plan import PlanEvalConfig, evaluate_plans
+        from vtdata.eval.plan import PlanEvalConfig
+        from vtdata.eval.trials import evaluate_plans
         from vtwm.cem import CEMConfig
 
         path = self.reports / "plan" / task / f"{planner}.json"
@@ -273,7 +274,7 @@ class Study:
         result = evaluate_plans(spec, cfg, dataset, self.progress, log=log)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(result, indent=2, default=_plain))
-        log.unlink()
+        log.unlink(missing_ok=True)
         return True
 
     def stage_plan(self) -> bool:

@@ -31,30 +31,31 @@ class TrialLog:
     """The finished trials of one (checkpoint, settings) evaluation in ``path`` (JSON lines).
 
     Args:
-        path: The log file; created with its header when missing (or when ``resume`` is False).
+        path: The log file, (re)written with its header as the first trial finishes when it is missing
+            or ``resume`` is False (an evaluation that fails before any trial leaves none); None keeps
+            the trials in memory only.
         ident: :func:`identity` of the evaluation.
         resume: Keep the trials already in ``path`` (False: start it again).
     """
 
-    def __init__(self, path: Path, ident: dict[str, Any], resume: bool = True) -> None:
-        self.path, self.ident = Path(path), ident
+    def __init__(self, path: Path | None, ident: dict[str, Any], resume: bool = True) -> None:
+        self.path, self.ident = (Path(path) if path is not None else None), ident
         self.rows: dict[int, dict] = {}
         self.about: dict | None = None
-        if resume and self.path.is_file():
+        self._fresh = not (resume and self.path is not None and self.path.is_file())
+        if not self._fresh:
             self._read()
-        else:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.path.write_text(json.dumps({"header": ident}) + "\n")
 
     def _read(self) -> None:
+        assert self.path is not None
         text = self.path.read_text()
         if not text.endswith("\n"):  # the line a kill cut short: dropped, that trial runs again
             logger.warning("%s: dropping an unfinished last line", self.path)
             text = text[: text.rfind("\n") + 1]
             self.path.write_text(text)
         lines = text.splitlines()
-        if not lines:  # killed before its header was written
-            self.path.write_text(json.dumps({"header": self.ident}) + "\n")
+        if not lines:  # killed as its header was written
+            self._fresh = True
             return
         header = json.loads(lines[0]).get("header")
         if header != self.ident:
@@ -71,11 +72,19 @@ class TrialLog:
             logger.info("%s: %d finished trial(s) kept", self.path, len(self.rows))
 
     def add(self, trial: int, row: dict, about: dict) -> None:
-        """Keep one finished trial (appended and flushed at once)."""
-        self.rows[trial], self.about = row, about
-        with self.path.open("a") as f:
-            f.write(json.dumps({"trial": trial, "row": row, "about": about}, default=_plain) + "\n")
-            f.flush()
+        """Keep one finished trial (appended and flushed at once), as JSON gives it back (plain bools
+        and floats), so a trial read back from the log is the same as one just run."""
+        line = json.dumps({"trial": trial, "row": row, "about": about}, default=_plain)
+        entry = json.loads(line)
+        self.rows[trial], self.about = entry["row"], entry["about"]
+        if self.path is not None:
+            if self._fresh:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self.path.write_text(json.dumps({"header": self.ident}) + "\n")
+                self._fresh = False
+            with self.path.open("a") as f:
+                f.write(line + "\n")
+                f.flush()
 
 
 def _plain(value: Any) -> Any:

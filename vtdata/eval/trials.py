@@ -1,0 +1,179 @@
+"""Running ``vtdata eval-plan``'s trials: in one process or several, each kept as it finishes.
+
+:func:`evaluate_plans` is the per-planner part of a report: it loads the planner (a checkpoint's world
+model or a reference one) with the encoders and the action scale of its datasets, runs each trial of
+:func:`vtdata.eval.plan.run_trial`, in ``workers`` spawned processes if asked, and keeps every finished
+trial in a :class:`~vtdata.eval.trial_log.TrialLog` (so a killed evaluation resumes).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from teleop.env import SimEnv
+from vtdata.dataset.reader import VtDataset
+from vtdata.errors import VtdataError
+from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
+from vtdata.eval.plan import PlanEvalConfig, dataset_goals, make_planner, planning_episode, run_trial
+from vtdata.eval.planners import REFERENCES
+from vtdata.eval.trial_log import TrialLog, identity
+from vtwm.cem import ActionScale
+
+logger = logging.getLogger(__name__)
+
+
+def evaluate_plans(
+    checkpoint: Path | str,
+    cfg: PlanEvalConfig,
+    dataset: Path | list[Path] | None = None,
+    progress: bool = True,
+    trace: list[dict] | None = None,
+    log: Path | None = None,
+    resume: bool = True,
+) -> dict:
+    """Run ``cfg.trials`` trials with one checkpoint (or a reference planner: ``oracle``, ``copy-last``,
+    ``random``, observed through ``dataset``'s encoders); the per-model part of a report.
+
+    With ``cfg.workers`` > 1 the trials run in that many processes (each trial depends only on its
+    seed, so the rows are those of one process; only the timings differ). With ``log``, each trial is
+    kept there as it finishes (:class:`~vtdata.eval.trial_log.TrialLog`) and, with ``resume``, the
+    trials already there are not run again: a killed evaluation continues where it stopped."""
+    import dataclasses
+
+    spec = str(checkpoint)
+    t0 = time.perf_counter()
+    ident = identity(spec, {**dataclasses.asdict(cfg), "dataset": dataset})
+    trials = TrialLog(log, ident, resume)
+    todo = [k for k in range(cfg.trials) if k not in trials.rows]
+    if todo and cfg.workers > 1 and len(todo) > 1:
+        if trace is not None:
+            raise VtdataError("--view logs the trials of one process; drop it or use --workers 1")
+        _parallel_trials(spec, cfg, dataset, todo, trials, progress)
+    elif todo:
+        _run_trials(spec, cfg, dataset, todo, progress, trace, trials.add)
+    rows = [trials.rows[k] for k in range(cfg.trials)]
+    about = trials.about
+    assert about is not None
+    successes = sum(r["success"] for r in rows)
+    subgoals = [s for r in rows for s in r["subgoals"]]
+    return {
+        "checkpoint": spec,
+        "planner": about["planner"],
+        "use_tactile": about["use_tactile"],
+        "successes": successes,
+        "success_rate": successes / len(rows),
+        "subgoal_rate": sum(s["reached"] for s in subgoals) / max(len(subgoals), 1),
+        "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
+        "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
+        "wall_s": time.perf_counter() - t0,
+        "workers": cfg.workers,
+        "per_trial": rows,
+        "action_scale": about["action_scale"],
+        "dataset": about["dataset"],
+        "trained_on_task": about["trained_on_task"],
+        "protocol": cfg.protocol,
+        "cost": cfg.cost,
+    }
+
+
+def _parallel_trials(
+    spec: str,
+    cfg: PlanEvalConfig,
+    dataset: Path | list[Path] | None,
+    todo: list[int],
+    trials: TrialLog,
+    progress: bool,
+) -> None:
+    """Each trial of ``todo`` in a pool of ``cfg.workers`` spawned processes (torch and physics one
+    thread each), kept in ``trials`` as it finishes."""
+    import dataclasses
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    one = dataclasses.replace(cfg, workers=1, threads=1)
+    bar = tqdm(total=len(todo), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec} x{cfg.workers}",
+               disable=not progress)  # fmt: skip
+    with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
+        futures = {pool.submit(_run_trials, spec, one, dataset, [k], False, None): k for k in todo}
+        try:
+            for future in as_completed(futures):
+                rows, about = future.result()
+                trials.add(futures[future], rows[0], about)
+                bar.update(1)
+        finally:
+            bar.close()
+
+
+def _one_thread() -> None:
+    torch.set_num_threads(1)
+
+
+def _run_trials(
+    spec: str,
+    cfg: PlanEvalConfig,
+    dataset: Path | list[Path] | None,
+    trials: Iterable[int],
+    progress: bool,
+    trace: list[dict] | None,
+    done: Callable[[int, dict, dict], None] | None = None,
+) -> tuple[list[dict], dict]:
+    """Trials ``cfg.seed + k`` for each ``k`` of ``trials``: their rows, and what the report says about
+    the planner (name, tactile use, action scale, dataset); ``done(k, row, about)`` is called as each
+    trial finishes."""
+    from vtdata.learning.cache import load_caches
+    from vtwm.checkpoint import load_model
+
+    model, ckpt = (None, {}) if spec in REFERENCES else load_model(Path(spec))
+    if model is None:
+        roots = [Path(d) for d in (dataset if isinstance(dataset, list) else [dataset] if dataset else [])]
+        if not roots:
+            raise VtdataError(f"{spec} needs --dataset DIR: the encoders and recording it plans through")
+        from vtdata.dataset.reader import dataset_for_task
+
+        root = dataset_for_task(roots, cfg.task) or roots[0]
+        ckpt = {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)}
+    else:
+        roots = checkpoint_datasets(Path(spec), ckpt, dataset)
+        root = checkpoint_dataset(Path(spec), ckpt, dataset, cfg.task)
+    trained_on_task = VtDataset(root).task == cfg.task
+    if not trained_on_task:
+        logger.info("%s was not trained on %s: observing it through %s's encoders", spec, cfg.task, root)
+    encoder = LiveEncoder(root, ckpt)
+    chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8): all the training data
+    scale = ActionScale.from_chunks(chunks)
+    planner = make_planner(spec, cfg, root, scale, model)
+    env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
+    goals = None
+    if cfg.goal_dataset is not None:
+        phases = planning_episode(env, cfg.protocol).subgoals
+        goals = dataset_goals(cfg.goal_dataset, cfg.task, phases)
+    about = {"planner": planner.name, "use_tactile": encoder.use_tactile, "action_scale": scale.to_dict(),
+             "dataset": str(root), "trained_on_task": trained_on_task}  # fmt: skip
+    rows = []
+    try:
+        for k in tqdm(
+            list(trials), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec}", disable=not progress
+        ):
+            images = goals[k % len(goals)] if goals is not None else None
+            rows.append(run_trial(env, encoder, planner, cfg.seed + k, cfg, images, trace))
+            if done is not None:
+                done(k, rows[-1], about)
+    finally:
+        env.close()
+        planner.close()
+    return rows, about
+
+
+def cache_identity(root: Path) -> str:
+    import json
+
+    from vtdata.learning.cache import cache_info
+
+    return json.dumps(cache_info(root)["identities"], sort_keys=True)
