@@ -86,3 +86,26 @@ def test_train_encoder_adds_the_candidate_frames(pushed, monkeypatch):
     with pytest.raises(VtdataError, match="--candidate-spreads must be numbers > 0"):
         EncoderTrainConfig([pushed], candidates=2, candidate_spreads=(1.0, -0.5))
     assert schema.SCENE_KEY in ds.features
+
+
+def test_tasks_with_different_objects_train_one_metric_encoder(pushed, tmp_path, monkeypatch):
+    """The study's case: push (a fruit) and stack_cubes (two cubes) in one metric encoder; each
+    task's states compared within the task only (zero-padded to one width)."""
+    import vtwm.encoders
+
+    stacked = tmp_path / "stack_cubes"
+    record(RecordConfig(task="stack_cubes", episodes=1, out=stacked, max_seconds=2.0, failure_rate=0.0), SMALL, progress=False)  # fmt: skip
+    seen = {}
+    real = vtwm.encoders.train_autoencoder
+
+    def spy(ae, frames, steps, **kwargs):
+        seen[ae.name] = kwargs
+        return real(ae, frames, steps, **kwargs)
+
+    monkeypatch.setattr(vtwm.encoders, "train_autoencoder", spy)
+    train_encoders(EncoderTrainConfig([pushed, stacked], steps=2, objective="metric", candidates=2))
+    states, groups = seen["scene"]["states"], seen["scene"]["groups"]
+    assert states.shape[1] == 9 and len(groups) == len(states)  # two cubes and the wrist: the widest
+    assert set(groups) == {0, 1} and np.all(states[groups == 0, 6:] == 0)  # push's padded
+    assert np.any(states[groups == 1, 6:] != 0)
+    assert seen["tactile"]["groups"] is None and seen["tactile"]["states"] is None

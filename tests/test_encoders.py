@@ -105,6 +105,30 @@ def test_the_ranking_and_log_losses_read_only_the_order_and_ratios_of_distances(
         ae.losses(frames, None, states[:8], "cosine")
 
 
+def test_with_groups_every_batch_compares_the_states_of_one_task_only(monkeypatch):
+    frames, states = _arm_and_object(60)
+    groups = np.repeat([0, 1, 2], [10, 20, 30])  # three tasks, their states tagged by the group in column 0
+    tagged = np.concatenate([groups[:, None].astype(np.float32), states], axis=1)
+    ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=4, levels=3), "scene")
+    seen: list[set[int]] = []
+    losses = ae.losses
+
+    def spy(frames, weights, states, metric_loss):
+        seen.append(set(states[:, 0].int().tolist()))
+        return losses(frames, weights, states[:, 1:], metric_loss)
+
+    monkeypatch.setattr(ae, "losses", spy)
+    train_autoencoder(ae, frames, 40, batch_size=8, states=tagged, groups=groups)
+    assert all(len(tasks) == 1 for tasks in seen)  # never two tasks in one batch
+    counts = np.bincount([next(iter(t)) for t in seen], minlength=3)
+    assert counts.min() > 0 and counts[2] > counts[0]  # each task drawn, in proportion to its frames
+    seen.clear()
+    train_autoencoder(ae, frames, 10, batch_size=16, states=tagged)  # without groups: mixed batches
+    assert any(len(tasks) > 1 for tasks in seen)
+    with pytest.raises(VtwmError, match="59 groups for 60 frames"):
+        train_autoencoder(ae, frames, 1, states=tagged, groups=groups[:59])
+
+
 def test_bad_settings_and_missing_weights_are_clear(tmp_path):
     with pytest.raises(VtwmError, match="divisible by 2\\*\\*levels = 16"):
         ConvAEConfig(input_hw=(50, 64))

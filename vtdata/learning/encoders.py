@@ -123,9 +123,11 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     tactile: list[np.ndarray] = []
     weights: list[np.ndarray] = []
     states: list[np.ndarray] = []
-    for ds in datasets:
+    groups: list[int] = []  # the dataset of each scene frame: the metric loss compares states within one
+    for k, ds in enumerate(datasets):
 
-        def add_states(points: np.ndarray, ds: VtDataset = ds) -> None:  # (T, O + 1, 3) of frames just added
+        def add_states(points: np.ndarray, ds: VtDataset = ds, k: int = k) -> None:  # (T, O + 1, 3) just added
+            groups.extend([k] * len(points))
             if config.objective in ("objects", "metric"):
                 weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight))
             if config.objective == "metric":
@@ -153,10 +155,11 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
         ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
         weight = np.stack(weights) if name == "scene" and weights else None
-        state = np.stack(states) if name == "scene" and states else None
+        state = _padded(states) if name == "scene" and states else None
+        group = np.asarray(groups) if state is not None and len(datasets) > 1 else None  # tasks apart
         history = train_autoencoder(
             ae, np.stack(frames), config.steps, seed=config.seed, weights=weight, states=state,
-            metric_weight=config.metric_weight, metric_loss=config.metric_loss,
+            metric_weight=config.metric_weight, metric_loss=config.metric_loss, groups=group,
         )  # fmt: skip
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
         paths[name] = [ds.encoder_path(name) for ds in datasets]
@@ -166,6 +169,13 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             path.parent.mkdir(exist_ok=True)
             shutil.copyfile(paths[name][0], path)
     return paths
+
+
+def _padded(states: list[np.ndarray]) -> np.ndarray:
+    """``(N, K)``: each state vector zero-padded to the widest (tasks with fewer objects), which leaves
+    the distances between states of one task as they were."""
+    width = max(len(s) for s in states)
+    return np.stack([np.pad(s, (0, width - len(s))) for s in states])
 
 
 def recorded_points(columns: dict) -> np.ndarray:

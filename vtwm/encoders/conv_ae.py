@@ -209,23 +209,36 @@ def train_autoencoder(
     states: np.ndarray | None = None,
     metric_weight: float = 1.0,
     metric_loss: str = "linear",
+    groups: np.ndarray | None = None,
 ) -> list[float]:
     """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
     ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the
-    distance-matching loss of :meth:`losses` (``metric_loss``) added with ``metric_weight``; returns the loss per step (tqdm progress)."""
+    distance-matching loss of :meth:`losses` (``metric_loss``) added with ``metric_weight``; returns the loss per step (tqdm progress).
+
+    ``groups`` ``(N,)`` (ints: the task of each frame) draws each batch from one group, chosen in
+    proportion to its size, so the distance-matching loss only compares states of one task (whose
+    vectors may mean different things, zero-padded to one width)."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
+    if groups is not None and len(groups) != len(frames):
+        raise VtwmError(f"{len(groups)} groups for {len(frames)} frames")
     g = torch.Generator().manual_seed(seed)
     data = torch.from_numpy(np.ascontiguousarray(frames))
     weight_map = torch.from_numpy(np.ascontiguousarray(weights, dtype=np.float32)) if weights is not None else None
     state_vec = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32)) if states is not None else None
     if state_vec is not None and len(state_vec) != len(data):
         raise VtwmError(f"{len(state_vec)} states for {len(data)} frames")
+    members = [torch.from_numpy(np.flatnonzero(groups == k)) for k in np.unique(groups)] if groups is not None else []
+    share = torch.tensor([len(m) for m in members], dtype=torch.float64)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
     model.train()
     history = []
     for step in tqdm(range(steps), desc=f"train-encoder {model.name}", leave=False):
-        idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
+        if members:
+            pool = members[int(torch.multinomial(share, 1, generator=g))]
+            idx = pool[torch.randint(len(pool), (min(batch_size, len(pool)),), generator=g)]
+        else:
+            idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
         batch_states = state_vec[idx] if state_vec is not None and len(idx) > 2 else None
