@@ -410,3 +410,27 @@ def test_the_paper_protocol_starts_above_the_button_and_the_oracle_presses_it(tm
     assert trial["start"] == "press" and [s["phase"] for s in trial["subgoals"]] == ["press"]
     assert trial["subgoals"][0]["final_distance_m"] < 0.05
     assert trial["success"]  # the cap clicked
+
+
+def test_start_and_subgoals_replace_the_tasks_planning_episode():
+    from teleop.env import SimEnv
+    from teleop.errors import TeleopError
+    from vtdata.errors import VtdataError
+    from vtdata.eval.plan import PlanEvalConfig, setup_trial
+
+    env = SimEnv("stack_cubes")
+    try:
+        declared = setup_trial(env, PlanEvalConfig(task="stack_cubes"), 10000)
+        assert declared.start.step == 0 and [m.phase for m in declared.subgoals] == ["lift", "retreat"]
+        cfg = PlanEvalConfig(task="stack_cubes", start="lift", subgoals=("align", "done"))
+        demo = setup_trial(env, cfg, 10000)
+        assert demo.start.phase == "lift" and demo.start.step > 0  # the cube in grasp
+        assert [m.phase for m in demo.subgoals] == ["align", "done"]
+        assert demo.subgoals[0].step > demo.start.step
+        assert env.task.planning.subgoals == ("lift", "retreat")  # the task's own is left as it was
+        with pytest.raises(TeleopError, match="never went through phase.*its phases: .*approach"):
+            setup_trial(env, PlanEvalConfig(task="stack_cubes", subgoals=("fly",)), 10000)
+    finally:
+        env.close()
+    with pytest.raises(VtdataError, match="use --protocol paper"):
+        PlanEvalConfig(task="stack_cubes", protocol="final", start="lift")

@@ -65,6 +65,10 @@ class PlanEvalConfig:
         goal: Goal images: demo (the demonstrator's frames from the same initial state) or dataset (the
             frames of successful episodes of goal_dataset at the same phases).
         goal_dataset: Recorded episodes for goal dataset (held out from training).
+        start: With protocol paper: where a trial starts instead of the task's declared start (``task``):
+            ``reset``, or a phase of the demonstrator (the state at its first frame).
+        subgoals: With protocol paper: the phases whose ends are the subgoals instead of the task's
+            declared ones (empty: the task's; ``done``: the demonstrator's last frame).
         cost: latent (L2 of the vision latents, what a world model can score) or privileged (the wrist's and
             objects' distance to the goal state: the oracle only).
         max_demo_seconds: Longest demonstration run for the goals [s].
@@ -85,6 +89,8 @@ class PlanEvalConfig:
     protocol: str = field(default="paper", metadata={"choices": PROTOCOLS})
     goal: str = field(default="demo", metadata={"choices": GOALS})
     goal_dataset: Path | None = None
+    start: str = "task"
+    subgoals: tuple[str, ...] = ()
     cost: str = field(default="latent", metadata={"choices": COSTS})
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
@@ -109,20 +115,34 @@ class PlanEvalConfig:
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS)):  # fmt: skip
             if value not in valid:
                 raise VtdataError(f"Unknown {name} {value!r}. Available: {', '.join(valid)}")
+        self.subgoals = tuple(self.subgoals)
+        if self.protocol != "paper" and (self.start != "task" or self.subgoals):
+            raise VtdataError(
+                "--start and --subgoals change the paper protocol's planning episode: use --protocol paper"
+            )
         if self.goal == "dataset" and self.goal_dataset is None:
             raise VtdataError("goal='dataset' needs goal_dataset (a dataset with successful episodes of the task)")
 
 
-def planning_episode(env: SimEnv, protocol: str) -> PlanningEpisode:
-    """The task's own planning episode (``paper``), or reset -> last frame (``final``)."""
-    return env.task.planning if protocol == "paper" else PlanningEpisode()
+def planning_episode(
+    env: SimEnv, protocol: str, start: str = "task", subgoals: tuple[str, ...] = ()
+) -> PlanningEpisode:
+    """The task's own planning episode (``paper``; its start and subgoals replaced by ``start`` and
+    ``subgoals`` where given), or reset -> last frame (``final``)."""
+    if protocol != "paper":
+        return PlanningEpisode()
+    declared = env.task.planning
+    return PlanningEpisode(
+        start=declared.start if start == "task" else None if start == "reset" else start,
+        subgoals=tuple(subgoals) or declared.subgoals,
+    )
 
 
 def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> Demonstration:
     """The demonstrator run from ``seed`` under the protocol's planning episode."""
     task = env.task
     declared = task.planning
-    task.planning = planning_episode(env, cfg.protocol)  # (class attribute shadowed for this run only)
+    task.planning = planning_episode(env, cfg.protocol, cfg.start, cfg.subgoals)  # (shadowed for this run only)
     try:
         every = round(cfg.subgoal_every / env.config.ctrl_dt)
         demo = demonstrate(env, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt), every=every)

@@ -152,7 +152,7 @@ def _run_trials(
     env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
     goals = None
     if cfg.goal_dataset is not None:
-        phases = planning_episode(env, cfg.protocol).subgoals
+        phases = planning_episode(env, cfg.protocol, cfg.start, cfg.subgoals).subgoals
         goals = dataset_goals(cfg.goal_dataset, cfg.task, phases)
     about = {"planner": planner.name, "use_tactile": encoder.use_tactile, "action_scale": scale.to_dict(),
              "dataset": str(root), "trained_on_task": trained_on_task}  # fmt: skip
