@@ -134,12 +134,14 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
         lo, hi = report["ci95"][name]
         assert 0.0 <= lo <= report["success_rate"][name] <= hi <= 1.0
         assert len(model["per_trial"]) == 2 and report["plan_time_s"][name] > 0
+        assert model["demo_successes"] == sum(t["demo_success"] for t in model["per_trial"])  # the goals' ceiling
         for trial in model["per_trial"]:
             (goal,) = trial["subgoals"]  # the final protocol: one goal
             assert 1 <= goal["calls"] <= 2 and trial["plans"] == goal["calls"]  # open loop: one plan per call
             assert goal["reached"] or goal["calls"] == 2  # an unreached goal used every call
     assert report["models"]["vt"]["use_tactile"] and not report["models"]["v"]["use_tactile"]
     assert "| push | vt | world model, touch |" in out.with_suffix(".md").read_text()
+    assert "| demonstrator |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").stat().st_size > 1000
     rows = _rows(rrd)  # each trial's first plan, imagined beside executed (3 steps x 2 trials)
     assert rows["/rollout/vt/predicted"] == rows["/rollout/vt/real"] == rows["/rollout/v/predicted"] == 6
@@ -428,7 +430,7 @@ def test_start_and_subgoals_replace_the_tasks_planning_episode():
         assert [m.phase for m in demo.subgoals] == ["align", "done"]
         assert demo.subgoals[0].step > demo.start.step
         assert env.task.planning.subgoals == ("lift", "retreat")  # the task's own is left as it was
-        with pytest.raises(TeleopError, match="never went through phase.*its phases: .*approach"):
+        with pytest.raises(TeleopError, match=r"never went through phase.*its phases: .*approach"):
             setup_trial(env, PlanEvalConfig(task="stack_cubes", subgoals=("fly",)), 10000)
     finally:
         env.close()

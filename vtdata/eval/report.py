@@ -141,13 +141,14 @@ def plan_markdown(report: dict) -> str:
             f"{r['successes']}/{len(r['per_trial'])}",
             f"{r['success_rate']:.2f} [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]",
             f"{r.get('subgoal_rate', float('nan')):.2f}",
+            f"{r['demo_successes']}/{len(r['per_trial'])}" if "demo_successes" in r else "",
             f"{r['plan_time_per_plan_s']:.2f}",
             f"{r['plan_time_s']:.2f}",
         ]
         for task, one in per_task.items()
         for name, r in one["models"].items()
     ]
-    header = ["task", "model", "planner", "successes", "success rate [95% CI]", "subgoals reached", "s / plan", "plan s / trial"]  # fmt: skip
+    header = ["task", "model", "planner", "successes", "success rate [95% CI]", "subgoals reached", "demonstrator", "s / plan", "plan s / trial"]  # fmt: skip
     title = ", ".join(per_task)
     first = next(iter(next(iter(per_task.values()))["models"].values()))
     mode = f"{'MPC' if report['mpc'] else 'open loop'}, protocol {first.get('protocol', 'final')}"

@@ -70,6 +70,8 @@ def evaluate_plans(
         "successes": successes,
         "success_rate": successes / len(rows),
         "subgoal_rate": sum(s["reached"] for s in subgoals) / max(len(subgoals), 1),
+        # the demonstrator from the same seeds: what following its subgoals can reach (goal_dataset aside)
+        "demo_successes": sum(bool(r["demo_success"]) for r in rows),
         "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
         "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
         "wall_s": time.perf_counter() - t0,
