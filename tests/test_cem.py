@@ -129,3 +129,30 @@ def test_a_hand_command_the_data_never_change_is_held_by_plans():
     chunks[::2, :, 7] = 1.0  # a grasping task: the plan decides
     free = ActionScale.from_chunks(chunks)
     assert free.hand is None and torch.allclose(free.to_chunks(plan)[:, 0, 7], torch.tensor([0.0, 0.5, 1.0]))
+
+
+def test_hold_starts_the_search_at_the_hands_closure_and_zero_at_half():
+    chunks = np.zeros((40, 5, 8), np.float32)
+    chunks[..., :3] = np.random.default_rng(0).normal(0, 0.002, (40, 5, 3))
+    chunks[..., 3] = 1.0
+    chunks[::2, :, 7] = 1.0  # a grasping task: the plan's hand entry decides
+    scale = ActionScale.from_chunks(chunks)
+    flat = lambda x: torch.zeros(x.shape[0])  # noqa: E731  every plan costs the same: the search keeps its mean
+    held = CEMConfig(population=64, iterations=3, horizon=4, elites=64, init_std=0.1, min_std=0.01, hand_init="hold")
+    mean = held.initial_mean(PLAN_DIM, hand=1.0)
+    assert (
+        mean is not None
+        and mean.shape == (4, PLAN_DIM)
+        and torch.all(mean[:, 6] == 1.0)
+        and torch.all(mean[:, :6] == 0)
+    )
+    result = cem(flat, PLAN_DIM, held, mean)
+    hand = scale.to_chunks(result.mean)[..., 7]  # the commands the plans' mean gives the hand
+    assert torch.all(hand > 0.9)  # a closed hand stays closed
+    paper = CEMConfig(population=64, iterations=3, horizon=4, elites=64, init_std=0.1, min_std=0.01)
+    assert paper.initial_mean(PLAN_DIM, hand=1.0) is None  # zero: hand command 0.5
+    assert torch.allclose(scale.to_chunks(cem(flat, PLAN_DIM, paper).mean)[..., 7], torch.tensor(0.5), atol=0.1)
+    with pytest.raises(CEMError, match="Valid: zero, hold"):
+        CEMConfig(hand_init="keep")
+    with pytest.raises(CEMError, match=r"init_mean must have shape \(4, 7\)"):
+        cem(flat, PLAN_DIM, held, torch.zeros(3, PLAN_DIM))

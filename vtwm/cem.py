@@ -18,6 +18,7 @@ import torch
 from vtwm.errors import VtwmError
 
 PLAN_DIM = 7  # x, y, z, roll, pitch, yaw, hand
+HAND_INITS = ("zero", "hold")
 
 
 class CEMError(VtwmError, ValueError):
@@ -37,6 +38,9 @@ class CEMConfig:
         min_std: Floor of the refit std, so the search never freezes.
         bound: Actions are clipped to ``[-bound, bound]`` in plan units.
         seed: Seed of the sampling generator.
+        hand_init: Initial mean of the hand entry: ``zero`` (every entry's mean is 0, the paper's way:
+            hand command 0.5) or ``hold`` (the hand's current closure, so a grasp is kept unless the
+            search finds a better plan; see :meth:`initial_mean`).
     """
 
     population: int = 36
@@ -47,8 +51,11 @@ class CEMConfig:
     min_std: float = 0.05
     bound: float = 2.0
     seed: int = 0
+    hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
 
     def __post_init__(self) -> None:
+        if self.hand_init not in HAND_INITS:
+            raise CEMError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
         for name in ("population", "iterations", "horizon", "elites"):
             if getattr(self, name) < 1:
                 raise CEMError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -56,6 +63,16 @@ class CEMConfig:
             raise CEMError(f"elites ({self.elites}) must be <= population ({self.population})")
         if not 0 <= self.min_std <= self.init_std or self.bound <= 0:
             raise CEMError("need 0 <= min_std <= init_std and bound > 0")
+
+    def initial_mean(self, dim: int, hand: float | None = None) -> torch.Tensor | None:
+        """CEM's initial mean ``(H, dim)`` for a hand now ``hand`` closed (0 open .. 1 closed): None (zeros)
+        unless ``hand_init`` is ``hold``, which sets the hand entry to ``2 hand - 1`` (the plan unit
+        whose command is that closure, see :meth:`ActionScale.to_chunks`)."""
+        if self.hand_init != "hold" or hand is None:
+            return None
+        mean = torch.zeros(self.horizon, dim)
+        mean[:, dim - 1] = float(np.clip(2.0 * hand - 1.0, -self.bound, self.bound))
+        return mean
 
 
 @dataclass
@@ -75,18 +92,24 @@ class CEMResult:
     mean: torch.Tensor | None = None
 
 
-def cem(cost: Callable[[torch.Tensor], torch.Tensor], dim: int, config: CEMConfig) -> CEMResult:
+def cem(
+    cost: Callable[[torch.Tensor], torch.Tensor], dim: int, config: CEMConfig, init_mean: torch.Tensor | None = None
+) -> CEMResult:
     """Minimize ``cost`` over sequences ``(H, dim)``.
 
     Args:
         cost: Batched cost, ``(P, H, dim)`` candidates -> ``(P,)`` (one call per iteration).
         dim: Action size per step.
         config: Search settings.
+        init_mean: Initial sampling mean ``(H, dim)`` (None: zeros).
     """
     g = torch.Generator().manual_seed(config.seed)
     shape = (config.horizon, dim)
-    mean, std = torch.zeros(shape), torch.full(shape, config.init_std)
-    best, best_cost, history = torch.zeros(shape), math.inf, []
+    if init_mean is not None and tuple(init_mean.shape) != shape:
+        raise CEMError(f"init_mean must have shape {shape}, got {tuple(init_mean.shape)}")
+    mean = init_mean.clone().float() if init_mean is not None else torch.zeros(shape)
+    std = torch.full(shape, config.init_std)
+    best, best_cost, history = mean.clone(), math.inf, []
     for _ in range(config.iterations):
         noise = torch.randn((config.population, *shape), generator=g)
         samples = (mean + std * noise).clamp(-config.bound, config.bound)  # (P, H, dim)

@@ -232,7 +232,7 @@ def run_trial(
             while left > 0:
                 t0 = time.perf_counter()
                 obs = context.observation(env.snapshot() if isinstance(planner, OraclePlanner) else None)
-                result = planner.plan(obs, goal, left, seed * 1000 + plans)
+                result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=frame.hand_state)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:
                     imagined = planner.imagine(obs, result.actions)

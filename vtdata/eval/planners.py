@@ -105,10 +105,11 @@ class Planner:
     def __init__(self, scale: ActionScale, config: CEMConfig, context: int = 1, use_tactile: bool = False) -> None:
         self.scale, self.config, self.context, self.use_tactile = scale, config, context, use_tactile
 
-    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int) -> CEMResult:
-        """Best plan ``(horizon, 7)`` in plan units."""
+    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int, hand: float | None = None) -> CEMResult:
+        """Best plan ``(horizon, 7)`` in plan units; ``hand``: the hand's closure now (0..1), CEM's
+        initial hand mean with ``hand_init="hold"``."""
         cfg = dataclasses.replace(self.config, horizon=horizon, seed=seed)
-        return cem(self.batched_cost(obs, goal), PLAN_DIM, cfg)
+        return cem(self.batched_cost(obs, goal), PLAN_DIM, cfg, cfg.initial_mean(PLAN_DIM, hand))
 
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
         """The cost CEM minimizes: ``(P, H, 7)`` candidates -> ``(P,)``."""
@@ -165,7 +166,7 @@ class RandomPlanner(Planner):
 
     name = "random"
 
-    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int) -> CEMResult:
+    def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int, hand: float | None = None) -> CEMResult:
         g = torch.Generator().manual_seed(seed)
         plan = (self.config.init_std * torch.randn((horizon, PLAN_DIM), generator=g)).clamp(
             -self.config.bound, self.config.bound
