@@ -17,14 +17,12 @@ kill between stages; a stage cut short redoes only its unfinished part):
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from vtdata.errors import VtdataError
 
@@ -254,6 +252,8 @@ class Study:
 
     def _plan(self, task: str, planner: str, run_suffix: str = "") -> bool:
         from vtdata.eval.plan import PlanEvalConfig
+        from vtdata.eval.planners import REFERENCES
+        from vtdata.eval.trial_log import plain
         from vtdata.eval.trials import evaluate_plans
         from vtwm.cem import CEMConfig
 
@@ -264,16 +264,12 @@ class Study:
         cfg = PlanEvalConfig(task=task, trials=self.cfg.trials, protocol="paper", cem=cem, threads=self.cfg.threads,
                              workers=self.cfg.workers)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
-        spec = (
-            planner
-            if planner in ("oracle", "copy-last", "random")
-            else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
-        )
+        spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
-        dataset = roots if planner in ("oracle", "copy-last", "random") else None
+        dataset = roots if planner in REFERENCES else None
         result = evaluate_plans(spec, cfg, dataset, self.progress, log=log)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2, default=_plain))
+        path.write_text(json.dumps(result, indent=2, default=plain))
         log.unlink(missing_ok=True)
         return True
 
@@ -303,11 +299,3 @@ class Study:
 
         write_study_report(self)
         return True
-
-
-def _plain(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)

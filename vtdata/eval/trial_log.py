@@ -8,6 +8,7 @@ differs, rather than mixing trials of two evaluations in one report.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -74,7 +75,7 @@ class TrialLog:
     def add(self, trial: int, row: dict, about: dict) -> None:
         """Keep one finished trial (appended and flushed at once), as JSON gives it back (plain bools
         and floats), so a trial read back from the log is the same as one just run."""
-        line = json.dumps({"trial": trial, "row": row, "about": about}, default=_plain)
+        line = json.dumps({"trial": trial, "row": row, "about": about}, default=plain)
         entry = json.loads(line)
         self.rows[trial], self.about = entry["row"], entry["about"]
         if self.path is not None:
@@ -87,7 +88,11 @@ class TrialLog:
                 f.flush()
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """What ``json.dumps`` cannot write, as it can (``default=``): a dataclass as its dict, an array or
+    tensor as its list, anything else as its string."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
     if hasattr(value, "tolist"):
         return value.tolist()
     return str(value)
