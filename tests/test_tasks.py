@@ -230,3 +230,10 @@ def test_the_scene_camera_sees_the_hand_and_every_object_at_reset(task):
         px = project(points, cfg.camera_pos, cfg.camera_target, SCENE_FOVY, cfg.camera_height, cfg.camera_width)
         inside = (px[:, 0] > 0) & (px[:, 0] < cfg.camera_width) & (px[:, 1] > 0) & (px[:, 1] < cfg.camera_height)
         assert inside.all(), f"{task} seed {seed}: out of view at pixels {px[~inside].round(1).tolist()}"
+
+
+@pytest.mark.slow
+def test_the_stack_demonstrator_sets_the_cube_down_from_the_evaluation_seeds():
+    """eval-plan's trials start at seed 10000; the demonstrator is their ceiling (it let go of the cube
+    pinched, so it was carried up and tipped, on 2 of these 10 before its release was tuned)."""
+    assert sum(_successes("stack_cubes", "success", range(10000, 10010))) >= 9

@@ -17,6 +17,12 @@ class StackCubesDemonstrator(PickPlaceDemonstrator):
 
     failure_modes = ("miss", "drop", "misalign")
     misalign_offset = 0.05
+    # Opening drags the cube ~2 cm toward the fingers; the default shift (2.2 cm to the thumb side,
+    # pressed 4 mm down) left it pinched on some seeds, so it was carried up and tipped off (8 of
+    # seeds 10000-10009 succeeded). Half the shift, set down without pressing: 10 of 10, and 30 of 30
+    # over seeds 0-9, 10000-10019 (README, "stack_cubes' demonstrator").
+    release_shift = 0.011
+    release_clearance = 0.0
 
     def grasp(self, frame: Frame) -> GraspPlan:
         blue = frame.env_state[:3].astype(np.float64)
