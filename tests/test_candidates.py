@@ -72,6 +72,7 @@ def test_train_encoder_adds_the_candidate_frames(pushed, monkeypatch):
 
     def spy(ae, frames, steps, **kwargs):
         seen[ae.name] = (len(frames), None if kwargs.get("states") is None else kwargs["states"].shape)
+        assert frames.shape[1:3] == ae.config.input_hw  # kept at the model's input size, not the camera's
         return real(ae, frames, steps, **kwargs)
 
     monkeypatch.setattr(vtwm.encoders, "train_autoencoder", spy)

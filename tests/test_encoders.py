@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from vtwm.encoders import ConvAEConfig, ConvAutoencoder, FrameDecoder, FrameEncoder, train_autoencoder
+from vtwm.encoders import ConvAEConfig, ConvAutoencoder, FrameDecoder, FrameEncoder, resize_frames, train_autoencoder
 from vtwm.errors import VtwmError, WeightsNotFound
 
 
@@ -31,6 +31,20 @@ def test_tokens_decode_back_to_frames_of_the_input_size():
     tokens = ae.encode(frames)
     assert tokens.shape == (3, 3 * 4, 8)  # 48x64 / 16 -> a 3x4 grid
     assert ae.decode(tokens).shape == (3, 48, 64, 3)
+
+
+@pytest.mark.parametrize("hw", [(48, 64), (128, 192), (96, 160)])  # down, up, unchanged
+def test_frames_resized_ahead_reach_the_encoder_as_they_would_have(hw):
+    """train-encoder keeps frames at the model's input size; the model then sees what resizing the
+    camera's frames itself gives, to within the uint8 rounding."""
+    ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), "scene")
+    frames = _frames(5, 96, 160)
+    small = resize_frames(frames, hw, batch=2)
+    assert small.shape == (5, *hw, 3) and small.dtype == np.uint8
+    direct, ahead = ae._prepare(torch.from_numpy(frames)), ae._prepare(torch.from_numpy(small))
+    assert float((direct - ahead).abs().max()) <= 0.5 / 255 + 1e-6
+    if hw == (96, 160):
+        assert small is frames  # nothing to do: no copy
 
 
 def test_training_lowers_the_reconstruction_error_and_changes_the_identity(tmp_path):

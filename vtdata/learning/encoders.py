@@ -116,7 +116,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     all and saved into each dataset's encoders folder, so their latent caches share one identity.
     Returns each encoder's saved files.
     """
-    from vtwm.encoders import ConvAEConfig, ConvAutoencoder, train_autoencoder
+    from vtwm.encoders import ConvAEConfig, ConvAutoencoder, resize_frames, train_autoencoder
 
     datasets = [VtDataset(r) for r in config.datasets]
     scene: list[np.ndarray] = []
@@ -129,7 +129,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         def add_states(points: np.ndarray, ds: VtDataset = ds, k: int = k) -> None:  # (T, O + 1, 3) just added
             groups.extend([k] * len(points))
             if config.objective in ("objects", "metric"):
-                weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight))
+                weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight).astype(np.float16))
             if config.objective == "metric":
                 states.extend(points.reshape(len(points), -1))
 
@@ -137,9 +137,10 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
             episode = ds.episode(e, cameras)
             videos = episode.videos
-            scene += list(videos[schema.SCENE_KEY][:: config.every])
+            # kept at the models' input sizes (the memory of 4-6x fewer pixels): resized now as they would be
+            scene += list(resize_frames(videos[schema.SCENE_KEY][:: config.every], config.scene_hw))
             for key in cameras[1:]:
-                tactile += list(videos[key][:: config.every])
+                tactile += list(resize_frames(videos[key][:: config.every], config.tactile_hw))
             add_states(recorded_points(episode.columns)[:: config.every])
         if config.candidates:
             from vtdata.learning.candidates import candidate_frames
@@ -147,7 +148,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             ends, points = candidate_frames(
                 ds, config.candidates, config.candidate_stride, seed=config.seed, spreads=config.candidate_spreads
             )
-            scene += list(ends)
+            scene += list(resize_frames(ends, config.scene_hw))
             add_states(points)
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")

@@ -64,6 +64,21 @@ class ConvAEConfig:
         return self.grid[0] * self.grid[1]
 
 
+def resize_frames(frames: np.ndarray, hw: tuple[int, int], batch: int = 256) -> np.ndarray:
+    """``(N, H, W, 3)`` uint8 frames at ``hw`` ``(N, h, w, 3)`` uint8, resized as the autoencoder resizes
+    its input (bilinear, antialiased; to the nearest level), so frames kept for training take the memory
+    of the model's input size, not of the camera's."""
+    size = (int(hw[0]), int(hw[1]))
+    if tuple(frames.shape[1:3]) == size:
+        return frames
+    out = np.empty((len(frames), *size, 3), dtype=np.uint8)
+    for i in range(0, len(frames), batch):
+        x = torch.from_numpy(np.ascontiguousarray(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255.0
+        x = F.interpolate(x, size=size, mode="bilinear", align_corners=False, antialias=True)
+        out[i : i + batch] = (x.clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
+    return out
+
+
 class ConvAutoencoder(nn.Module):
     """Encoder and decoder of one camera (or one kind of tactile image).
 
@@ -224,7 +239,7 @@ def train_autoencoder(
         raise VtwmError(f"{len(groups)} groups for {len(frames)} frames")
     g = torch.Generator().manual_seed(seed)
     data = torch.from_numpy(np.ascontiguousarray(frames))
-    weight_map = torch.from_numpy(np.ascontiguousarray(weights, dtype=np.float32)) if weights is not None else None
+    weight_map = torch.from_numpy(np.ascontiguousarray(weights)) if weights is not None else None  # any float dtype
     state_vec = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32)) if states is not None else None
     if state_vec is not None and len(state_vec) != len(data):
         raise VtwmError(f"{len(state_vec)} states for {len(data)} frames")
@@ -243,7 +258,7 @@ def train_autoencoder(
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
         batch_states = state_vec[idx] if state_vec is not None and len(idx) > 2 else None
         loss, metric = model.losses(
-            data[idx], weight_map[idx] if weight_map is not None else None, batch_states, metric_loss
+            data[idx], weight_map[idx].float() if weight_map is not None else None, batch_states, metric_loss
         )
         if metric is not None:
             loss = loss + metric_weight * metric
