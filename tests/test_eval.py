@@ -217,6 +217,35 @@ def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(ru
     assert not (tmp_path / "none.jsonl").exists()
 
 
+def test_the_study_report_counts_the_trials_of_an_unfinished_evaluation(runs, tmp_path):
+    """A study's report written while (or after) its plan stage stopped shows the trials finished so far."""
+    from types import SimpleNamespace
+
+    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.report import plan_markdown
+    from vtdata.eval.study_report import _plans
+    from vtdata.eval.trials import evaluate_plans
+    from vtwm.cem import CEMConfig
+
+    folder = tmp_path / "plan" / "push"
+    folder.mkdir(parents=True)
+    cfg = PlanEvalConfig(task="push", attempts=1, protocol="final", max_demo_seconds=2.0, trials=2,
+                         cem=CEMConfig(population=8, iterations=2, horizon=3))  # fmt: skip
+    full = evaluate_plans(runs["vt"], cfg, progress=False, log=folder / "vt.trials.jsonl")
+    with (folder / "vt.trials.jsonl").open("a") as f:
+        f.write('{"trial": 2, "row": {"seed": 10')  # the line a kill cut short: not counted
+    (folder / "copy-last.json").write_text(json.dumps({**full, "per_trial": full["per_trial"][:1], "successes": 0}))
+    study = SimpleNamespace(reports=tmp_path, cfg=SimpleNamespace(trials=5))
+    report, running = _plans(study, ["push"])  # type: ignore[arg-type]
+    assert running == ["push / vt: 2 of 5 trials so far"]
+    vt = report["models"]["vt"]
+    assert [r["seed"] for r in vt["per_trial"]] == [10000, 10001] and vt["successes"] == full["successes"]
+    assert report["paired"] == {}  # 1 trial against 2: no pairing over seeds that differ
+    assert f"| {full['successes']}/2 |" in plan_markdown(report)
+    (folder / "vt.json").write_text(json.dumps(full))  # finished: its report, not its log, counts
+    assert _plans(study, ["push"])[1] == []
+
+
 def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
     from vtdata.eval.encoders import candidate_ranking
 

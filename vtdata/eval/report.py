@@ -97,10 +97,9 @@ def plan_report(task: str, trials: int, mpc: bool, models: dict[str, dict]) -> d
     paired = {}
     for i, a in enumerate(names):  # the same seeds: a paired test between every two planners
         for b in names[i + 1 :]:
-            sa = [r["success"] for r in models[a]["per_trial"]]
-            sb = [r["success"] for r in models[b]["per_trial"]]
-            if len(sa) == len(sb):
-                paired[f"{a} vs {b}"] = mcnemar(sa, sb)
+            ra, rb = models[a]["per_trial"], models[b]["per_trial"]
+            if [r.get("seed") for r in ra] == [r.get("seed") for r in rb]:  # (runs still going: seeds apart)
+                paired[f"{a} vs {b}"] = mcnemar([r["success"] for r in ra], [r["success"] for r in rb])
     return {
         "task": task,
         "trials": trials,

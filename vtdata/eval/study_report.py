@@ -9,7 +9,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from vtdata.cli.fields import changed_flags
+from vtdata.eval import trial_log
 from vtdata.eval.report import markdown_table, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
+from vtdata.eval.trials import summarize
 
 if TYPE_CHECKING:
     from vtdata.eval.study import Study
@@ -68,16 +70,26 @@ def _imagination_table(study: Study) -> str:
     return markdown_table(header, rows)
 
 
-def _plans(study: Study, tasks: list[str]) -> dict | None:
-    reports = {}
+def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
+    """The plan report of ``tasks`` from the finished evaluations, with the trials finished so far of
+    those still running (or stopped), and a line naming each of those."""
+    reports, running = {}, []
     for task in tasks:
         folder = study.reports / "plan" / task
         models = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
+        for log in sorted(folder.glob("*.trials.jsonl")) if folder.is_dir() else []:
+            name = log.name.removesuffix(".trials.jsonl")
+            header, rows, about = trial_log.read(log)
+            if name in models or not rows or about is None:
+                continue
+            done = [rows[k] for k in sorted(rows)]
+            models[name] = summarize(header["checkpoint"], done, about, header["protocol"], header["cost"])
+            running.append(f"{task} / {name}: {len(done)} of {study.cfg.trials} trials so far")
         if models:
             reports[task] = plan_report(task, study.cfg.trials, False, models)
     if not reports:
-        return None
-    return next(iter(reports.values())) if len(reports) == 1 else tasks_plan_report(reports)
+        return None, running
+    return (next(iter(reports.values())) if len(reports) == 1 else tasks_plan_report(reports)), running
 
 
 def write_study_report(study: Study) -> Path:
@@ -121,9 +133,12 @@ def write_study_report(study: Study) -> Path:
         ("Planning on the training tasks (paper protocol)", cfg.tasks, "plan"),
         (f"Planning on the held-out {cfg.held_out} ({cfg.held_out_episodes} demos added, training continued)", [cfg.held_out], "held_out"),
     ):  # fmt: skip
-        plans = _plans(study, tasks)
+        plans, running = _plans(study, tasks)
         if plans is not None:
             text += [f"## {title}", plan_markdown(plans)]
+            if running:
+                text += ["Not finished (the rows above count the trials finished so far; the study resumes them): "
+                         + "; ".join(running) + "."]  # fmt: skip
             write_report(plans, out / f"{key}.json", plan_markdown(plans), plan_plot(plans))
             report[key] = plans
     path = out / "report.md"

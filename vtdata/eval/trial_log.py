@@ -54,21 +54,16 @@ class TrialLog:
             logger.warning("%s: dropping an unfinished last line", self.path)
             text = text[: text.rfind("\n") + 1]
             self.path.write_text(text)
-        lines = text.splitlines()
-        if not lines:  # killed as its header was written
+        if not text:  # killed as its header was written
             self._fresh = True
             return
-        header = json.loads(lines[0]).get("header")
+        header, self.rows, self.about = parse(text)
         if header != self.ident:
             differ = sorted(k for k in {*header, *self.ident} if header.get(k) != self.ident.get(k))
             raise VtdataError(
                 f"{self.path} holds trials of another evaluation (differs in: {', '.join(differ) or 'its header'}); "
                 "run with the same settings to resume it, or delete it to start again"
             )
-        for line in lines[1:]:
-            entry = json.loads(line)
-            self.rows[int(entry["trial"])] = entry["row"]
-            self.about = entry["about"]
         if self.rows:
             logger.info("%s: %d finished trial(s) kept", self.path, len(self.rows))
 
@@ -86,6 +81,23 @@ class TrialLog:
             with self.path.open("a") as f:
                 f.write(line + "\n")
                 f.flush()
+
+
+def parse(text: str) -> tuple[dict[str, Any], dict[int, dict], dict | None]:
+    """A log's header, its finished trials by index, and what the last says about the planner (an
+    unfinished last line, one a kill cut short, left out)."""
+    lines = text[: text.rfind("\n") + 1].splitlines()
+    header = json.loads(lines[0]).get("header") if lines else {}
+    rows, about = {}, None
+    for line in lines[1:]:
+        entry = json.loads(line)
+        rows[int(entry["trial"])], about = entry["row"], entry["about"]
+    return header, rows, about
+
+
+def read(path: Path) -> tuple[dict[str, Any], dict[int, dict], dict | None]:
+    """:func:`parse` of the log at ``path``, without changing it (for a report while it still runs)."""
+    return parse(Path(path).read_text())
 
 
 def plain(value: Any) -> Any:

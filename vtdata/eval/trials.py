@@ -59,8 +59,24 @@ def evaluate_plans(
     elif todo:
         _run_trials(spec, cfg, dataset, todo, progress, trace, trials.add)
     rows = [trials.rows[k] for k in range(cfg.trials)]
-    about = trials.about
-    assert about is not None
+    assert trials.about is not None
+    return summarize(spec, rows, trials.about, cfg.protocol, cfg.cost, cfg.workers, time.perf_counter() - t0)
+
+
+def summarize(
+    spec: str, rows: list[dict], about: dict, protocol: str, cost: str, workers: int = 1, wall_s: float = float("nan")
+) -> dict:
+    """The per-model part of a report from its trials' rows (all of them, or those finished so far).
+
+    Args:
+        spec: The checkpoint or reference planner.
+        rows: One per trial, in trial order.
+        about: What the trials said about the planner (name, tactile use, action scale, dataset).
+        protocol: paper or final.
+        cost: latent or privileged.
+        workers: Processes that ran the trials.
+        wall_s: Wall time of the evaluation [s].
+    """
     successes = sum(r["success"] for r in rows)
     subgoals = [s for r in rows for s in r["subgoals"]]
     return {
@@ -74,14 +90,14 @@ def evaluate_plans(
         "demo_successes": sum(bool(r["demo_success"]) for r in rows),
         "plan_time_s": float(np.mean([r["plan_time_s"] for r in rows])),  # per trial
         "plan_time_per_plan_s": float(np.mean([r["plan_time_per_plan_s"] for r in rows])),
-        "wall_s": time.perf_counter() - t0,
-        "workers": cfg.workers,
+        "wall_s": wall_s,
+        "workers": workers,
         "per_trial": rows,
         "action_scale": about["action_scale"],
         "dataset": about["dataset"],
         "trained_on_task": about["trained_on_task"],
-        "protocol": cfg.protocol,
-        "cost": cfg.cost,
+        "protocol": protocol,
+        "cost": cost,
     }
 
 
