@@ -38,3 +38,23 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     # a second run finds everything done: only the report is rewritten
     assert cli_main(argv) == 0
     assert json.loads((out / "stages.json").read_text())["record"] == stages["record"]
+
+
+def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
+    """--hand-init and --subgoal-every reach every evaluation the study runs; bad values are refused."""
+    import vtdata.eval.trials
+    import vtwm.cem
+    from vtdata.errors import VtdataError
+    from vtdata.eval.study import HAND_INITS, Study, StudyConfig
+
+    assert HAND_INITS == vtwm.cem.HAND_INITS
+    seen = []
+    monkeypatch.setattr(vtdata.eval.trials, "evaluate_plans", lambda spec, cfg, *a, **k: seen.append(cfg) or {})
+    study = Study(StudyConfig(out=tmp_path, hand_init="hold", subgoal_every=1.0), progress=False)
+    assert study._plan("push", "copy-last")
+    assert (seen[0].cem.hand_init, seen[0].subgoal_every, seen[0].protocol) == ("hold", 1.0, "paper")
+    assert not study._plan("push", "copy-last")  # its report is there: skipped
+    with pytest.raises(VtdataError, match="Valid: zero, hold"):
+        StudyConfig(hand_init="open")
+    with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
+        StudyConfig(subgoal_every=-1.0)

@@ -28,6 +28,7 @@ from vtdata.errors import VtdataError
 
 logger = logging.getLogger(__name__)
 
+HAND_INITS = ("zero", "hold")  # as vtwm.cem.HAND_INITS (not imported: torch)
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
@@ -62,6 +63,10 @@ class StudyConfig:
         population: CEM candidates per iteration.
         iterations: CEM iterations.
         horizon: CEM horizon in 6 Hz steps.
+        hand_init: CEM's initial hand mean (eval-plan --hand-init): zero, the paper's, or hold (the hand's
+            closure now, so a grasp is kept from one call to the next).
+        subgoal_every: Also an intermediate subgoal from the demonstrator whenever this long has passed
+            (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -87,6 +92,8 @@ class StudyConfig:
     population: int = 36
     iterations: int = 10
     horizon: int = 12
+    hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
+    subgoal_every: float = 0.0
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -111,6 +118,10 @@ class StudyConfig:
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
         check_frame_sizes(self.scene_hw)
+        if self.hand_init not in HAND_INITS:
+            raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
+        if not self.subgoal_every >= 0:
+            raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
         self.out = Path(self.out)
 
 
@@ -260,9 +271,10 @@ class Study:
         path = self.reports / "plan" / task / f"{planner}.json"
         if path.is_file():
             return False
-        cem = CEMConfig(population=self.cfg.population, iterations=self.cfg.iterations, horizon=self.cfg.horizon)
-        cfg = PlanEvalConfig(task=task, trials=self.cfg.trials, protocol="paper", cem=cem, threads=self.cfg.threads,
-                             workers=self.cfg.workers)  # fmt: skip
+        c = self.cfg
+        cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init)
+        cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads,
+                             workers=c.workers, subgoal_every=c.subgoal_every)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
