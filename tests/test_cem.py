@@ -156,3 +156,24 @@ def test_hold_starts_the_search_at_the_hands_closure_and_zero_at_half():
         CEMConfig(hand_init="keep")
     with pytest.raises(CEMError, match=r"init_mean must have shape \(4, 7\)"):
         cem(flat, PLAN_DIM, held, torch.zeros(3, PLAN_DIM))
+
+
+def test_a_constant_hand_is_one_value_per_plan_and_still_found():
+    """--hand-constant: every candidate holds its hand entry over the horizon; the search still reaches
+    an optimum whose hand is constant (and the other entries vary step to step)."""
+    target = torch.tensor([[0.5, -1.2, 0.8], [1.5, 0.0, 0.8], [-0.4, 0.9, 0.8]])  # (H=3, dim=3): hand last
+    seen = []
+
+    def cost(x):
+        seen.append(x.clone())
+        return ((x - target) ** 2).sum((1, 2))
+
+    cfg = CEMConfig(population=64, iterations=25, horizon=3, elites=8, seed=3, hand_constant=True)
+    result = cem(cost, 3, cfg)
+    torch.testing.assert_close(result.actions, target, atol=0.05, rtol=0)
+    for x in seen:
+        assert torch.all(x[..., -1] == x[:, :1, -1])  # (P, H): one hand value per candidate
+        assert not torch.all(x[..., 0] == x[:, :1, 0])  # the motion still varies step to step
+    per_step = []
+    cem(lambda x: per_step.append(x) or ((x - target) ** 2).sum((1, 2)), 3, CEMConfig(population=64, horizon=3))
+    assert not torch.all(per_step[0][..., -1] == per_step[0][:, :1, -1])  # the paper's way: per step

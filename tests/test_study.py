@@ -41,7 +41,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init and --subgoal-every reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant and --subgoal-every reach every evaluation the study runs; bad values are refused."""
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
@@ -50,9 +50,10 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert HAND_INITS == vtwm.cem.HAND_INITS
     seen = []
     monkeypatch.setattr(vtdata.eval.trials, "evaluate_plans", lambda spec, cfg, *a, **k: seen.append(cfg) or {})
-    study = Study(StudyConfig(out=tmp_path, hand_init="hold", subgoal_every=1.0), progress=False)
+    study = Study(StudyConfig(out=tmp_path, hand_init="hold", hand_constant=True, subgoal_every=1.0), progress=False)
     assert study._plan("push", "copy-last")
-    assert (seen[0].cem.hand_init, seen[0].subgoal_every, seen[0].protocol) == ("hold", 1.0, "paper")
+    c = seen[0]
+    assert (c.cem.hand_init, c.cem.hand_constant, c.subgoal_every, c.protocol) == ("hold", True, 1.0, "paper")
     assert not study._plan("push", "copy-last")  # its report is there: skipped
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")

@@ -41,6 +41,10 @@ class CEMConfig:
         hand_init: Initial mean of the hand entry: ``zero`` (every entry's mean is 0, the paper's way:
             hand command 0.5) or ``hold`` (the hand's current closure, so a grasp is kept unless the
             search finds a better plan; see :meth:`initial_mean`).
+        hand_constant: The hand entry (the last) is one value per plan, its first step's held for the
+            whole horizon, so a plan keeps the grasp or lets go (as demonstrations do) instead of
+            flickering from step to step, which lets a rate-limited hand drift open and drop what it
+            holds (False: one value per step, the paper's way).
     """
 
     population: int = 36
@@ -52,6 +56,7 @@ class CEMConfig:
     bound: float = 2.0
     seed: int = 0
     hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
+    hand_constant: bool = False
 
     def __post_init__(self) -> None:
         if self.hand_init not in HAND_INITS:
@@ -113,6 +118,8 @@ def cem(
     for _ in range(config.iterations):
         noise = torch.randn((config.population, *shape), generator=g)
         samples = (mean + std * noise).clamp(-config.bound, config.bound)  # (P, H, dim)
+        if config.hand_constant:
+            samples[..., -1] = samples[:, :1, -1]  # (P, 1) over every step
         costs = cost(samples).detach().float().cpu()
         if costs.shape != (config.population,):
             raise CEMError(f"cost must return ({config.population},) values, got {tuple(costs.shape)}")

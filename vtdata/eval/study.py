@@ -65,6 +65,7 @@ class StudyConfig:
         horizon: CEM horizon in 6 Hz steps.
         hand_init: CEM's initial hand mean (eval-plan --hand-init): zero, the paper's, or hold (the hand's
             closure now, so a grasp is kept from one call to the next).
+        hand_constant: One hand command per plan, not per step (eval-plan --hand-constant).
         subgoal_every: Also an intermediate subgoal from the demonstrator whenever this long has passed
             (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
         threads: Physics threads of the oracle.
@@ -93,6 +94,7 @@ class StudyConfig:
     iterations: int = 10
     horizon: int = 12
     hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
+    hand_constant: bool = False
     subgoal_every: float = 0.0
     threads: int = 2
     workers: int = 1
@@ -272,7 +274,8 @@ class Study:
         if path.is_file():
             return False
         c = self.cfg
-        cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init)
+        cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
+                        hand_constant=c.hand_constant)  # fmt: skip
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads,
                              workers=c.workers, subgoal_every=c.subgoal_every)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
