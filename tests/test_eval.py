@@ -235,7 +235,7 @@ def test_the_study_report_counts_the_trials_of_an_unfinished_evaluation(runs, tm
     with (folder / "vt.trials.jsonl").open("a") as f:
         f.write('{"trial": 2, "row": {"seed": 10')  # the line a kill cut short: not counted
     (folder / "copy-last.json").write_text(json.dumps({**full, "per_trial": full["per_trial"][:1], "successes": 0}))
-    study = SimpleNamespace(reports=tmp_path, cfg=SimpleNamespace(trials=5))
+    study = SimpleNamespace(plans=tmp_path / "plan", cfg=SimpleNamespace(trials=5))
     report, running = _plans(study, ["push"])  # type: ignore[arg-type]
     assert running == ["push / vt: 2 of 5 trials so far"]
     vt = report["models"]["vt"]

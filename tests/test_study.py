@@ -55,6 +55,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     c = seen[0]
     assert (c.cem.hand_init, c.cem.hand_constant, c.subgoal_every, c.protocol) == ("hold", True, 1.0, "paper")
     assert not study._plan("push", "copy-last")  # its report is there: skipped
+    assert (tmp_path / "reports" / "plan-hand-hold-constant-every-1s" / "push" / "copy-last.json").is_file()
+    paper = Study(StudyConfig(out=tmp_path), progress=False)  # the same folder, the paper's options
+    assert paper._plan("push", "copy-last")  # not taken for the other options' evaluation
+    assert (seen[1].cem.hand_init, seen[1].cem.hand_constant, seen[1].subgoal_every) == ("zero", False, 0.0)
+    assert (tmp_path / "reports" / "plan" / "push" / "copy-last.json").is_file()
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):

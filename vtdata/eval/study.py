@@ -146,6 +146,21 @@ class Study:
     def reports(self) -> Path:
         return self.out / "reports"
 
+    @property
+    def plans(self) -> Path:
+        """Where the plan stages keep their evaluations: ``reports/plan`` under the paper's planning
+        options, ``reports/plan-<options>`` under others (``plan-hand-hold-constant-every-1s``), so one
+        study folder compares protocols on the same data and models, and a finished evaluation is never
+        taken for one of other settings."""
+        c, parts = self.cfg, []
+        if c.hand_init != "zero":
+            parts.append(f"hand-{c.hand_init}")
+        if c.hand_constant:
+            parts.append("constant" if parts else "hand-constant")
+        if c.subgoal_every:
+            parts.append(f"every-{c.subgoal_every:g}s")
+        return self.reports / "-".join(["plan", *parts])
+
     # --- stages -----------------------------------------------------------------------------------
     def run(self, stages: tuple[str, ...] = STAGES) -> Path:
         """Run ``stages`` in order (skipping what is done); returns the report's path."""
@@ -155,7 +170,7 @@ class Study:
             did = getattr(self, f"stage_{stage}")()
             if did:
                 self._time(stage, time.perf_counter() - t0)
-        return self.reports / "report.md"
+        return self.reports / f"report{self.plans.name.removeprefix('plan')}.md"
 
     def _time(self, stage: str, seconds: float) -> None:
         timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
@@ -270,7 +285,7 @@ class Study:
         from vtdata.eval.trials import evaluate_plans
         from vtwm.cem import CEMConfig
 
-        path = self.reports / "plan" / task / f"{planner}.json"
+        path = self.plans / task / f"{planner}.json"
         if path.is_file():
             return False
         c = self.cfg

@@ -75,7 +75,7 @@ def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
     those still running (or stopped), and a line naming each of those."""
     reports, running = {}, []
     for task in tasks:
-        folder = study.reports / "plan" / task
+        folder = study.plans / task
         models = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
         for log in sorted(folder.glob("*.trials.jsonl")) if folder.is_dir() else []:
             name = log.name.removesuffix(".trials.jsonl")
@@ -93,7 +93,8 @@ def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
 
 
 def write_study_report(study: Study) -> Path:
-    """``reports/report.md`` (and ``report.json``, ``plan.png``) from whatever the stages have written."""
+    """``reports/report.md`` (and ``report.json``, ``plan.png``) from whatever the stages have written;
+    ``report-<options>.md`` and so on under planning options other than the paper's (see ``Study.plans``)."""
     from vtdata.eval.rollouts import rollout_markdown
 
     cfg = study.cfg
@@ -129,9 +130,11 @@ def write_study_report(study: Study) -> Path:
     if rollouts:
         text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]
     report: dict = {"config": {k: str(v) for k, v in vars(cfg).items()}, "timings": timings, "ranking": ranking}
+    suffix = study.plans.name.removeprefix("plan")  # "" under the paper's planning options
+    options = f", options {suffix[1:]}" if suffix else ""
     for title, tasks, key in (
-        ("Planning on the training tasks (paper protocol)", cfg.tasks, "plan"),
-        (f"Planning on the held-out {cfg.held_out} ({cfg.held_out_episodes} demos added, training continued)", [cfg.held_out], "held_out"),
+        (f"Planning on the training tasks (paper protocol{options})", cfg.tasks, f"plan{suffix}"),
+        (f"Planning on the held-out {cfg.held_out} ({cfg.held_out_episodes} demos added, training continued{options})", [cfg.held_out], f"held_out{suffix}"),
     ):  # fmt: skip
         plans, running = _plans(study, tasks)
         if plans is not None:
@@ -141,7 +144,7 @@ def write_study_report(study: Study) -> Path:
                          + "; ".join(running) + "."]  # fmt: skip
             write_report(plans, out / f"{key}.json", plan_markdown(plans), plan_plot(plans))
             report[key] = plans
-    path = out / "report.md"
+    path = out / f"report{suffix}.md"
     path.write_text("\n".join(text) + "\n")
-    (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
+    (out / f"report{suffix}.json").write_text(json.dumps(report, indent=2, default=str))
     return path
