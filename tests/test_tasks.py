@@ -237,3 +237,29 @@ def test_the_stack_demonstrator_sets_the_cube_down_from_the_evaluation_seeds():
     """eval-plan's trials start at seed 10000; the demonstrator is their ceiling (it let go of the cube
     pinched, so it was carried up and tipped, on 2 of these 10 before its release was tuned)."""
     assert sum(_successes("stack_cubes", "success", range(10000, 10010))) >= 9
+
+
+def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
+    """eval-plan found planners 'succeeding' by pushing the cloth off the table (where it fell for ever)
+    or to the right; the predicate asks for what the instruction says."""
+    import mujoco
+
+    env = _env("wipe_cloth")
+    env.reset(0)
+    task, model, data = env.task, env.model, env.data
+    start = task.environment_state(data)[:7].copy()
+    half = task.config.half_size[2]
+
+    def placed(dx: float, dy: float, z: float) -> bool:
+        task.set_object_pose(data, 0, start[:3] + np.array([dx, dy, z - start[2]]), start[3:7])
+        mujoco.mj_forward(model, data)
+        return task.success(model, data)
+
+    assert placed(0.0, 0.10, half)  # wiped 10 cm to the left, lying on the table
+    assert not placed(0.0, 0.05, half)  # not far enough
+    assert not placed(0.0, -0.10, half)  # to the right
+    assert not placed(0.0, 0.10, -0.3)  # off the table, falling
+    task.set_object_pose(data, 0, np.array([1.2, 0.0, 0.05]), start[3:7])  # beyond the table's far edge
+    for _ in range(round(2.0 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    assert -0.8 < task.environment_state(data)[2] < -0.7  # landed on the floor, not falling for ever

@@ -24,7 +24,9 @@ class WipeClothConfig(TaskConfig):
         table_friction: Sliding friction between cloth and table.
         x_range: Initial distance range in front of the base [m].
         y_range: Initial lateral range [m].
-        success_distance: Required sideways (y) displacement [m].
+        success_distance: Required displacement to the left (+y, as instructed and demonstrated) [m].
+        rest_tolerance: How far the cloth's centre may be from resting on the table top and still count
+            (a cloth pushed off the table or flung is not wiped) [m].
     """
 
     half_size: tuple[float, float, float] = (0.07, 0.07, 0.0015)
@@ -33,15 +35,17 @@ class WipeClothConfig(TaskConfig):
     x_range: tuple[float, float] = (0.50, 0.58)
     y_range: tuple[float, float] = (-0.14, -0.06)
     success_distance: float = 0.08
+    rest_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
         require(self.mass > 0 and min(self.half_size) > 0, "mass and half_size must be > 0")
         require(0 < self.table_friction < 1, "table_friction must be in (0, 1)")
+        require(self.rest_tolerance > 0, "rest_tolerance must be > 0")
 
 
 class WipeClothTask(Task):
     name = "wipe_cloth"
-    description = "Press the fingertips onto a cloth and wipe it at least 8 cm sideways."
+    description = "Press the fingertips onto a cloth and wipe it at least 8 cm to the left, on the table."
     instruction = "Wipe the cloth to the left."
     planning = PlanningEpisode(subgoals=("contact", "wipe"))  # touch the cloth, then wipe it
     object_names = ("cloth",)
@@ -72,6 +76,8 @@ class WipeClothTask(Task):
             condim=3,
             friction=[cfg.table_friction, cfg.table_friction, 0.005, 0.0001, 0.0001],
         )
+        # and the floor, so a cloth pushed off the table lands there rather than falling forever
+        spec.add_pair(geomname1="cloth_geom", geomname2="floor", condim=3)
         self._start: np.ndarray = np.zeros(3)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
@@ -85,4 +91,9 @@ class WipeClothTask(Task):
         return float(self.environment_state(data)[1] - self._start[1])
 
     def success(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
-        return abs(self.sideways(data)) >= self.config.success_distance
+        """Wiped at least ``success_distance`` to the left, the cloth still lying on the table (before,
+        any sideways displacement counted: planners that pushed the cloth off the table, or right,
+        scored as successes)."""
+        cfg = self.config
+        resting = abs(self.environment_state(data)[2] - cfg.half_size[2]) <= cfg.rest_tolerance
+        return resting and self.sideways(data) >= cfg.success_distance
