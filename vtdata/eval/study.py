@@ -147,11 +147,11 @@ class Study:
         return self.out / "reports"
 
     @property
-    def plans(self) -> Path:
-        """Where the plan stages keep their evaluations: ``reports/plan`` under the paper's planning
-        options, ``reports/plan-<options>`` under others (``plan-hand-hold-constant-every-1s``), so one
-        study folder compares protocols on the same data and models, and a finished evaluation is never
-        taken for one of other settings."""
+    def options(self) -> str:
+        """The planning options other than the paper's, as a name suffix (``-hand-hold-constant-every-1s``;
+        "" under the paper's): the plan stages keep their evaluations in ``reports/plan<options>`` and the
+        report is ``report<options>.md``, so one study folder compares protocols on the same data and
+        models, and a finished evaluation is never taken for one of other settings."""
         c, parts = self.cfg, []
         if c.hand_init != "zero":
             parts.append(f"hand-{c.hand_init}")
@@ -159,7 +159,12 @@ class Study:
             parts.append("constant" if parts else "hand-constant")
         if c.subgoal_every:
             parts.append(f"every-{c.subgoal_every:g}s")
-        return self.reports / "-".join(["plan", *parts])
+        return "".join(f"-{p}" for p in parts)
+
+    @property
+    def plans(self) -> Path:
+        """Where the plan stages keep their evaluations (see :attr:`options`)."""
+        return self.reports / f"plan{self.options}"
 
     # --- stages -----------------------------------------------------------------------------------
     def run(self, stages: tuple[str, ...] = STAGES) -> Path:
@@ -170,7 +175,7 @@ class Study:
             did = getattr(self, f"stage_{stage}")()
             if did:
                 self._time(stage, time.perf_counter() - t0)
-        return self.reports / f"report{self.plans.name.removeprefix('plan')}.md"
+        return self.reports / f"report{self.options}.md"
 
     def _time(self, stage: str, seconds: float) -> None:
         timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}

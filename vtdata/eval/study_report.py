@@ -130,7 +130,7 @@ def write_study_report(study: Study) -> Path:
     if rollouts:
         text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]
     report: dict = {"config": {k: str(v) for k, v in vars(cfg).items()}, "timings": timings, "ranking": ranking}
-    suffix = study.plans.name.removeprefix("plan")  # "" under the paper's planning options
+    suffix = study.options  # "" under the paper's planning options
     options = f", options {suffix[1:]}" if suffix else ""
     for title, tasks, key in (
         (f"Planning on the training tasks (paper protocol{options})", cfg.tasks, f"plan{suffix}"),

@@ -64,6 +64,13 @@ class ConvAEConfig:
         return self.grid[0] * self.grid[1]
 
 
+def _resized(x: torch.Tensor, hw: tuple[int, int]) -> torch.Tensor:
+    """``(B, 3, H, W)`` images in [0, 1] at ``hw`` (bilinear, antialiased): the autoencoder's one resize."""
+    if tuple(x.shape[-2:]) == tuple(hw):
+        return x
+    return F.interpolate(x, size=hw, mode="bilinear", align_corners=False, antialias=True)
+
+
 def resize_frames(frames: np.ndarray, hw: tuple[int, int], batch: int = 256) -> np.ndarray:
     """``(N, H, W, 3)`` uint8 frames at ``hw`` ``(N, h, w, 3)`` uint8, resized as the autoencoder resizes
     its input (bilinear, antialiased; to the nearest level), so frames kept for training take the memory
@@ -74,7 +81,7 @@ def resize_frames(frames: np.ndarray, hw: tuple[int, int], batch: int = 256) -> 
     out = np.empty((len(frames), *size, 3), dtype=np.uint8)
     for i in range(0, len(frames), batch):
         x = torch.from_numpy(np.ascontiguousarray(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255.0
-        x = F.interpolate(x, size=size, mode="bilinear", align_corners=False, antialias=True)
+        x = _resized(x, size)
         out[i : i + batch] = (x.clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 2, 3, 1).numpy()
     return out
 
@@ -112,10 +119,7 @@ class ConvAutoencoder(nn.Module):
         return f"conv_ae:{self.name}:{digest}"
 
     def _prepare(self, frames: torch.Tensor) -> torch.Tensor:
-        x = frames.permute(0, 3, 1, 2).float() / 255.0  # (B, 3, H, W)
-        if tuple(x.shape[-2:]) != self.config.input_hw:
-            x = F.interpolate(x, size=self.config.input_hw, mode="bilinear", align_corners=False, antialias=True)
-        return x
+        return _resized(frames.permute(0, 3, 1, 2).float() / 255.0, self.config.input_hw)  # (B, 3, h, w)
 
     def encode(self, frames: torch.Tensor) -> torch.Tensor:
         """``(B, H, W, 3)`` uint8 -> ``(B, S, D)`` tokens."""
