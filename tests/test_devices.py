@@ -103,24 +103,41 @@ def test_viewer_overlay_places_the_scene_and_a_grid_of_tactile_images():
     assert values.splitlines() == ["REC 12 frames, marked failure", "2", "True", "0.0 N", "1.5 N", "0.0 N", "0.0 N"]
 
 
-def test_shortcut_guard_undoes_the_viewer_toggles_of_the_device_keys_only():
+def test_shortcut_guard_holds_the_flags_of_the_device_keys_while_they_are_typed():
     from teleop.devices.keyboard import key_name, valid_keys
     from vtdata.collect.viewer import ShortcutGuard, viewer_shortcuts
 
     vis, rnd = viewer_shortcuts()
     assert vis["H"] == 0 and rnd["W"] == 1  # H: convex hulls, W: wireframe (MuJoCo's own tables)
-    guard = ShortcutGuard(valid_keys())
+    now = [0.0]
+    guard = ShortcutGuard(valid_keys(), hold_s=1.0, clock=lambda: now[0])
     opt, scene = np.zeros(32, np.uint8), np.zeros(12, np.uint8)
-    for key in (ord("W"), ord("H"), ord("W"), "J", 258):  # 258: Tab, the viewer's menus, not a device key
+    scene[5] = 1  # a flag no device key toggles (G: fog)
+    assert guard.undo(opt, scene) == 0  # the first call keeps the flags as they are
+
+    def viewer(key) -> None:  # what the viewer does on a press
         name = key_name(key)
         if name in rnd:
-            scene[rnd[name]] ^= 1  # what the viewer did on that press
+            scene[rnd[name]] ^= 1
         if name in vis:
             opt[vis[name]] ^= 1
-        guard.on_key(key)
-    assert guard.undo(opt, scene) == 4
-    assert not opt.any() and not scene.any()
-    assert guard.undo(opt, scene) == 0  # nothing pending
+
+    for key in (ord("W"), ord("H"), ord("W"), ord("W")):
+        guard.on_key(key)  # the press is seen ...
+        assert guard.undo(opt, scene) == 0  # ... a sync comes before the viewer's toggle ...
+        viewer(key)  # ... which lands after it
+        now[0] += 0.1
+        assert guard.undo(opt, scene) == 1  # set back all the same
+        assert not opt.any() and scene.tolist() == [0] * 5 + [1] + [0] * 6
+    guard.on_key(258)  # Tab (the viewer's menus) is not a device key
+    now[0] += 2.0  # long after the last press: a change (from the menus) is the new value to keep
+    scene[rnd["W"]] = 1
+    assert guard.undo(opt, scene) == 0 and scene[rnd["W"]] == 1
+    guard.on_key(ord("W"))
+    viewer(ord("W"))
+    assert guard.undo(opt, scene) == 1 and scene[rnd["W"]] == 1  # kept as the menu set it
+    scene[5] = 0  # a flag of no device key changes while one is held: left as it is
+    assert guard.undo(opt, scene) == 0 and scene[5] == 0
 
 
 def rest_frame():

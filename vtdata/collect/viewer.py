@@ -2,15 +2,16 @@
 status panel drawn over the 3-D view.
 
 MuJoCo's viewer binds nearly every letter to a rendering or visualization toggle (W wireframe,
-S shadows, H convex hulls, ...). :class:`ShortcutGuard` undoes those toggles for the keys the
-teleop device uses, so driving the robot does not change how the scene is drawn; keys the device
-does not use keep their viewer meaning (Tab still shows the viewer's menus).
+S shadows, H convex hulls, ...). :class:`ShortcutGuard` holds the flags of the keys the teleop
+device uses while they are typed, so driving the robot does not change how the scene is drawn;
+keys the device does not use keep their viewer meaning (Tab still shows the viewer's menus).
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterable
+import time
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -33,39 +34,54 @@ def viewer_shortcuts() -> tuple[dict[str, int], dict[str, int]]:
 
 
 class ShortcutGuard:
-    """Undoes the viewer's own toggle for each press of a key that the device uses.
+    """Keeps the viewer's flags that the device's keys toggle as they were while those keys are typed.
+
+    A press's toggle reaches the flags some time after :meth:`on_key` sees the press (the viewer's
+    thread applies it, the next sync copies it over or back), so flipping a flag back once per
+    press races with it. Instead, for ``hold_s`` after each press of a device key the flags those
+    keys toggle are set back to the values they had before; at other times a change (from the
+    viewer's menus) is taken as the new value to keep.
 
     :meth:`on_key` runs in the viewer's thread (its key callback); :meth:`undo` in the session's
-    thread, under the viewer's lock, before each sync.
+    thread, under the viewer's lock, after each sync.
 
     Args:
         keys: Key names the device uses.
+        hold_s: How long after a press its flags are held [s].
+        clock: Monotonic time [s] (for tests).
     """
 
-    def __init__(self, keys: Iterable[str]) -> None:
+    def __init__(self, keys: Iterable[str], hold_s: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
         vis, rnd = viewer_shortcuts()
         keys = set(keys)
         self.vis = {k: i for k, i in vis.items() if k in keys}
         self.rnd = {k: i for k, i in rnd.items() if k in keys}
-        self._pending: list[str] = []
+        self._vis_idx = sorted(set(self.vis.values()))
+        self._rnd_idx = sorted(set(self.rnd.values()))
+        self.hold_s, self._clock = hold_s, clock
+        self._pressed: float | None = None
+        self._kept: tuple[np.ndarray, np.ndarray] | None = None
         self._lock = threading.Lock()
 
     def on_key(self, key: int | str) -> None:
         name = key_name(key)
         if name in self.vis or name in self.rnd:
             with self._lock:
-                self._pending.append(name)
+                self._pressed = self._clock()
 
     def undo(self, opt_flags: np.ndarray, scene_flags: np.ndarray) -> int:
-        """Flip back the flags toggled since the last call; returns how many presses were undone."""
+        """Set the device keys' flags back to their kept values while a press is recent (else keep
+        what they are now); returns how many flags were set back. The first call only keeps them."""
         with self._lock:
-            names, self._pending = self._pending, []
-        for name in names:
-            if name in self.vis:
-                opt_flags[self.vis[name]] = 1 - opt_flags[self.vis[name]]
-            if name in self.rnd:
-                scene_flags[self.rnd[name]] = 1 - scene_flags[self.rnd[name]]
-        return len(names)
+            pressed = self._pressed
+        now = (opt_flags[self._vis_idx].copy(), scene_flags[self._rnd_idx].copy())
+        if self._kept is None or pressed is None or self._clock() - pressed > self.hold_s:
+            self._kept = now
+            return 0
+        kept_vis, kept_rnd = self._kept
+        changed = int(np.sum(now[0] != kept_vis) + np.sum(now[1] != kept_rnd))
+        opt_flags[self._vis_idx], scene_flags[self._rnd_idx] = kept_vis, kept_rnd
+        return changed
 
 
 def status_text(frame: Frame, state: SessionState, fingers: list[str]) -> tuple[str, str]:
@@ -141,6 +157,8 @@ class TeleopViewer:
             with self.handle.lock():  # the scene's flags reach the viewer's through user_scn
                 for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION):
                     self.handle.user_scn.flags[flag] = 0
+        with self.handle.lock():  # the flags to hold from the start
+            self.guard.undo(self.handle.opt.flags, self.handle.user_scn.flags)
 
     def on_step(self, frame: Frame, state: SessionState) -> bool:
         """Redraw; False once the window is closed."""
@@ -149,8 +167,7 @@ class TeleopViewer:
             return False
         handle.set_texts((None, None, *status_text(frame, state, self.env.fingers)))
         handle.set_images(overlay_images(frame, self.env.fingers))
-        # Key events are handled under the viewer's lock, so inside it the presses seen so far are
-        # exactly the toggles that sync() has just copied into user_scn; undoing them there is exact.
+        # after sync() has copied the viewer's flags into user_scn, so the next sync() copies them back
         with handle.lock():
             handle.sync()
             self.guard.undo(handle.opt.flags, handle.user_scn.flags)

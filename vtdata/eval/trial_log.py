@@ -3,7 +3,8 @@
 One JSON line per finished trial, after a header line naming what the trials were run with (the
 checkpoint and the evaluation settings that change a trial's outcome). Reopened with the same header,
 the finished trials are kept and only the others run; with a different one it refuses, naming what
-differs, rather than mixing trials of two evaluations in one report.
+differs, rather than mixing trials of two evaluations in one report. A setting added after a log was
+begun is missing from its header: it counts as that setting's default (what the trials ran with).
 """
 
 from __future__ import annotations
@@ -28,6 +29,34 @@ def identity(checkpoint: str, config: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps({"checkpoint": checkpoint, **kept}, default=str))
 
 
+def defaults(config: Any) -> dict[str, Any]:
+    """The default of every field of the dataclass ``config`` that has one, nested dataclasses as their
+    dicts (JSON as in :func:`identity`): what a header written before a field existed stands for."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            continue
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            value = dataclasses.asdict(value)
+        out[f.name] = value
+    return json.loads(json.dumps(out, default=str))
+
+
+def _filled(header: dict[str, Any], ident: dict[str, Any], default: dict[str, Any]) -> dict[str, Any]:
+    """``header`` with each key of ``ident`` it lacks (at any depth) taken from ``default``."""
+    out = dict(header)
+    for key, value in ident.items():
+        if key not in out and key in default:
+            out[key] = default[key]
+        elif isinstance(value, dict) and isinstance(out.get(key), dict) and isinstance(default.get(key), dict):
+            out[key] = _filled(out[key], value, default[key])
+    return out
+
+
 class TrialLog:
     """The finished trials of one (checkpoint, settings) evaluation in ``path`` (JSON lines).
 
@@ -37,10 +66,13 @@ class TrialLog:
             the trials in memory only.
         ident: :func:`identity` of the evaluation.
         resume: Keep the trials already in ``path`` (False: start it again).
+        default: :func:`defaults` of the settings: what a setting missing from an older header was.
     """
 
-    def __init__(self, path: Path | None, ident: dict[str, Any], resume: bool = True) -> None:
-        self.path, self.ident = (Path(path) if path is not None else None), ident
+    def __init__(
+        self, path: Path | None, ident: dict[str, Any], resume: bool = True, default: dict[str, Any] | None = None
+    ) -> None:
+        self.path, self.ident, self.default = (Path(path) if path is not None else None), ident, default or {}
         self.rows: dict[int, dict] = {}
         self.about: dict | None = None
         self._fresh = not (resume and self.path is not None and self.path.is_file())
@@ -58,6 +90,7 @@ class TrialLog:
             self._fresh = True
             return
         header, self.rows, self.about = parse(text)
+        header = _filled(header, self.ident, self.default)
         if header != self.ident:
             differ = sorted(k for k in {*header, *self.ident} if header.get(k) != self.ident.get(k))
             raise VtdataError(

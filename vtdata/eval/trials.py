@@ -23,7 +23,7 @@ from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
 from vtdata.eval.plan import PlanEvalConfig, dataset_goals, make_planner, planning_episode, run_trial
 from vtdata.eval.planners import REFERENCES
-from vtdata.eval.trial_log import TrialLog, identity
+from vtdata.eval.trial_log import TrialLog, defaults, identity
 from vtwm.cem import ActionScale
 
 logger = logging.getLogger(__name__)
@@ -50,7 +50,7 @@ def evaluate_plans(
     spec = str(checkpoint)
     t0 = time.perf_counter()
     ident = identity(spec, {**dataclasses.asdict(cfg), "dataset": dataset})
-    trials = TrialLog(log, ident, resume)
+    trials = TrialLog(log, ident, resume, defaults(cfg))
     todo = [k for k in range(cfg.trials) if k not in trials.rows]
     if todo and cfg.workers > 1 and len(todo) > 1:
         if trace is not None:
