@@ -476,3 +476,47 @@ def test_start_and_subgoals_replace_the_tasks_planning_episode():
         env.close()
     with pytest.raises(VtdataError, match="use --protocol paper"):
         PlanEvalConfig(task="stack_cubes", protocol="final", start="lift")
+
+
+def test_a_trial_worker_exits_with_its_parent(tmp_path):
+    """A plan-trial worker whose parent is killed (kill -9: no Ctrl-C reaches it) stops within a second or two
+    instead of finishing a trial nobody will read."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import multiprocessing as mp, os, sys, time\n"
+        "from vtdata.eval.trials import _worker_init\n"
+        "def child(parent):\n"
+        "    _worker_init(parent)\n"
+        "    time.sleep(120)\n"
+        "if __name__ == '__main__':\n"
+        "    p = mp.get_context('spawn').Process(target=child, args=(os.getpid(),))\n"
+        "    p.start()\n"
+        "    print(p.pid, flush=True)\n"
+        "    time.sleep(120)\n"
+    )
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                              cwd=Path(__file__).resolve().parents[1])  # fmt: skip
+    assert parent.stdout is not None
+    child = int(parent.stdout.readline())
+
+    def alive(pid: int) -> bool:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().split(") ")[1].split()[0]
+        except (FileNotFoundError, IndexError):
+            return False
+        return state != "Z"  # a zombie has exited (nobody reaped it yet)
+
+    time.sleep(1.0)
+    assert alive(child)  # the watchdog does not fire while the parent lives
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while alive(child) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not alive(child)

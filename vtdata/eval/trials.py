@@ -9,6 +9,8 @@ trial in a :class:`~vtdata.eval.trial_log.TrialLog` (so a killed evaluation resu
 from __future__ import annotations
 
 import logging
+import os
+import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -118,19 +120,37 @@ def _parallel_trials(
     one = dataclasses.replace(cfg, workers=1, threads=1)
     bar = tqdm(total=len(todo), desc=f"eval-plan {cfg.task} {Path(spec).parent.name or spec} x{cfg.workers}",
                disable=not progress)  # fmt: skip
-    with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_one_thread) as pool:
+    context = mp.get_context("spawn")
+    with ProcessPoolExecutor(
+        cfg.workers, mp_context=context, initializer=_worker_init, initargs=(os.getpid(),)
+    ) as pool:
         futures = {pool.submit(_run_trials, spec, one, dataset, [k], False, None): k for k in todo}
         try:
             for future in as_completed(futures):
                 rows, about = future.result()
                 trials.add(futures[future], rows[0], about)
                 bar.update(1)
+        except BaseException:  # Ctrl-C or a failed trial: the unfinished trials are dropped (a resume runs them)
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            raise
         finally:
             bar.close()
 
 
-def _one_thread() -> None:
+def _worker_init(parent: int) -> None:
+    """A trial worker: torch on one thread, and gone within a second of its parent (killed, say),
+    instead of finishing a trial nobody will read."""
     torch.set_num_threads(1)
+    threading.Thread(target=exit_with_parent, args=(parent,), daemon=True).start()
+
+
+def exit_with_parent(parent: int, period_s: float = 0.5) -> None:
+    """Exit this process once ``parent`` is no longer its parent (checked every ``period_s`` [s])."""
+    while os.getppid() == parent:
+        time.sleep(period_s)
+    os._exit(1)
 
 
 def _run_trials(
