@@ -239,6 +239,13 @@ def test_the_stack_demonstrator_sets_the_cube_down_from_the_evaluation_seeds():
     assert sum(_successes("stack_cubes", "success", range(10000, 10010))) >= 9
 
 
+@pytest.mark.slow
+def test_the_rack_demonstrator_holds_the_plate_from_the_evaluation_seeds():
+    """The held-out task's demonstrations and eval-plan's goals come from it: pinching the plate's rim at its
+    true thickness, it let the plate slide out and drop during the carry on 5 of these 20 (15/20)."""
+    assert sum(_successes("rack_plate", "success", range(10000, 10020))) >= 18
+
+
 def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
     """eval-plan found planners 'succeeding' by pushing the cloth off the table (where it fell for ever)
     or to the right; the predicate asks for what the instruction says."""

@@ -23,11 +23,15 @@ class RackPlateDemonstrator(PickPlaceDemonstrator):
     max_rot_speed = 0.6  # [rad/s]
     release_shift = 0.0  # the slot holds it
     straighten = True
+    pinch_squeeze = 0.007  # pinch as if the plate were this much thinner: the closed thumb presses further in [m]
 
     def grasp(self, frame: Frame) -> GraspPlan:
         plate = frame.env_state[:7].astype(np.float64)
         centre = plate[:3] + np.array([0.0, 0.0, PLATE_RADIUS - 0.025])
-        return GraspPlan(obj=0, centre=centre, width=PLATE_THICKNESS, yaw=face_yaw(plate[3:7], symmetry=2))
+        # held by its rim alone, the plate slid down through a pinch set for its true thickness and fell
+        # during the carry on 18 of 100 seeds; 7 mm of squeeze: 10 of 100 (drops and misplaced plates)
+        width = PLATE_THICKNESS - self.pinch_squeeze
+        return GraspPlan(obj=0, centre=centre, width=width, yaw=face_yaw(plate[3:7], symmetry=2))
 
     def place_turn(self, frame: Frame) -> float:
         """Line the plate's faces up with the slots (both are 2-fold symmetric)."""
