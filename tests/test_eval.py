@@ -520,3 +520,30 @@ def test_a_trial_worker_exits_with_its_parent(tmp_path):
     while alive(child) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not alive(child)
+
+
+def _sleep(seconds: float) -> float:
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_stopping_a_trial_pool_ends_its_running_workers():
+    """After a failed trial or Ctrl-C, eval-plan --workers stops at once instead of waiting for running trials."""
+    import multiprocessing as mp
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vtdata.eval.trials import stop_pool
+
+    pool = ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"))
+    futures = [pool.submit(_sleep, 60.0) for _ in range(4)]
+    while not any(f.running() for f in futures):
+        time.sleep(0.05)
+    workers = list(pool._processes.values())
+    t0 = time.monotonic()
+    stop_pool(pool)
+    assert time.monotonic() - t0 < 10
+    assert not any(p.is_alive() for p in workers)
+    assert not any(f.done() and not f.cancelled() and f.exception() is None for f in futures)  # none finished

@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -131,12 +132,21 @@ def _parallel_trials(
                 trials.add(futures[future], rows[0], about)
                 bar.update(1)
         except BaseException:  # Ctrl-C or a failed trial: the unfinished trials are dropped (a resume runs them)
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
+            stop_pool(pool)
             raise
         finally:
             bar.close()
+
+
+def stop_pool(pool: Any) -> None:
+    """Cancel a process pool's queued tasks and end its workers now, running tasks included (a plain
+    shutdown waits for them: minutes per trial)."""
+    workers = list((getattr(pool, "_processes", None) or {}).values())  # (shutdown forgets them)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in workers:
+        proc.terminate()
+    for proc in workers:
+        proc.join(5.0)
 
 
 def _worker_init(parent: int) -> None:
