@@ -152,7 +152,7 @@ def test_hold_starts_the_search_at_the_hands_closure_and_zero_at_half():
     paper = CEMConfig(population=64, iterations=3, horizon=4, elites=64, init_std=0.1, min_std=0.01)
     assert paper.initial_mean(PLAN_DIM, hand=1.0) is None  # zero: hand command 0.5
     assert torch.allclose(scale.to_chunks(cem(flat, PLAN_DIM, paper).mean)[..., 7], torch.tensor(0.5), atol=0.1)
-    with pytest.raises(CEMError, match="Valid: zero, hold"):
+    with pytest.raises(CEMError, match="Valid: zero, hold, goal"):
         CEMConfig(hand_init="keep")
     with pytest.raises(CEMError, match=r"init_mean must have shape \(4, 7\)"):
         cem(flat, PLAN_DIM, held, torch.zeros(3, PLAN_DIM))
@@ -177,3 +177,24 @@ def test_a_constant_hand_is_one_value_per_plan_and_still_found():
     per_step = []
     cem(lambda x: per_step.append(x) or ((x - target) ** 2).sum((1, 2)), 3, CEMConfig(population=64, horizon=3))
     assert not torch.all(per_step[0][..., -1] == per_step[0][:, :1, -1])  # the paper's way: per step
+
+
+def test_a_goal_hand_is_not_searched():
+    """--hand-init goal: every candidate's hand entry is the goal's closure (the cost may not see the hand);
+    the rest is still optimized."""
+    target = torch.tensor([[0.5, -1.2, -0.9], [1.5, 0.0, -0.9], [-0.4, 0.9, -0.9]])  # (H=3, dim=3): hand last
+    seen = []
+
+    def cost(x):
+        seen.append(x.clone())
+        return ((x[..., :-1] - target[:, :-1]) ** 2).sum((1, 2))  # blind to the hand
+
+    cfg = CEMConfig(population=64, iterations=25, horizon=3, elites=8, seed=3, hand_init="goal")
+    closed = cfg.initial_mean(3, hand=1.0)  # the goal shows the hand closed: plan unit 1
+    assert closed is not None and torch.all(closed[:, -1] == 1.0) and torch.all(closed[:, :-1] == 0)
+    result = cem(cost, 3, cfg, closed)
+    torch.testing.assert_close(result.actions[:, :-1], target[:, :-1], atol=0.05, rtol=0)
+    assert all(torch.all(x[..., -1] == 1.0) for x in seen)  # never searched
+    free = []
+    cem(lambda x: free.append(x) or cost(x), 3, CEMConfig(population=64, horizon=3, hand_init="hold"), closed)
+    assert not torch.all(free[0][..., -1] == 1.0)  # under hold it is searched from there

@@ -18,7 +18,7 @@ import torch
 from vtwm.errors import VtwmError
 
 PLAN_DIM = 7  # x, y, z, roll, pitch, yaw, hand
-HAND_INITS = ("zero", "hold")
+HAND_INITS = ("zero", "hold", "goal")
 
 
 class CEMError(VtwmError, ValueError):
@@ -39,8 +39,10 @@ class CEMConfig:
         bound: Actions are clipped to ``[-bound, bound]`` in plan units.
         seed: Seed of the sampling generator.
         hand_init: Initial mean of the hand entry: ``zero`` (every entry's mean is 0, the paper's way:
-            hand command 0.5) or ``hold`` (the hand's current closure, so a grasp is kept unless the
-            search finds a better plan; see :meth:`initial_mean`).
+            hand command 0.5), ``hold`` (the hand's current closure, so a grasp is kept unless the
+            search finds a better plan; see :meth:`initial_mean`) or ``goal`` (the closure the goal shows,
+            not searched: the caller passes the goal's hand; a cost that does not see the hand, such as
+            the privileged one, otherwise leaves it to chance whether a plan closes it).
         hand_constant: The hand entry (the last) is one value per plan, its first step's held for the
             whole horizon, so a plan keeps the grasp or lets go (as demonstrations do) instead of
             flickering from step to step, which lets a rate-limited hand drift open and drop what it
@@ -70,10 +72,10 @@ class CEMConfig:
             raise CEMError("need 0 <= min_std <= init_std and bound > 0")
 
     def initial_mean(self, dim: int, hand: float | None = None) -> torch.Tensor | None:
-        """CEM's initial mean ``(H, dim)`` for a hand now ``hand`` closed (0 open .. 1 closed): None (zeros)
-        unless ``hand_init`` is ``hold``, which sets the hand entry to ``2 hand - 1`` (the plan unit
-        whose command is that closure, see :meth:`ActionScale.to_chunks`)."""
-        if self.hand_init != "hold" or hand is None:
+        """CEM's initial mean ``(H, dim)`` for a hand ``hand`` closed (0 open .. 1 closed; the hand now
+        for ``hold``, the goal's for ``goal``): None (zeros) under ``zero``; else the hand entry is
+        ``2 hand - 1`` (the plan unit whose command is that closure, see :meth:`ActionScale.to_chunks`)."""
+        if self.hand_init == "zero" or hand is None:
             return None
         mean = torch.zeros(self.horizon, dim)
         mean[:, dim - 1] = float(np.clip(2.0 * hand - 1.0, -self.bound, self.bound))
@@ -114,6 +116,9 @@ def cem(
         raise CEMError(f"init_mean must have shape {shape}, got {tuple(init_mean.shape)}")
     mean = init_mean.clone().float() if init_mean is not None else torch.zeros(shape)
     std = torch.full(shape, config.init_std)
+    fixed_hand = config.hand_init == "goal"  # the hand entry stays at its initial mean
+    if fixed_hand:
+        std[:, -1] = 0.0
     best, best_cost, history = mean.clone(), math.inf, []
     for _ in range(config.iterations):
         noise = torch.randn((config.population, *shape), generator=g)
@@ -127,6 +132,8 @@ def cem(
         order = torch.argsort(costs)
         elite = samples[order[: config.elites]]
         mean, std = elite.mean(0), elite.std(0, unbiased=False).clamp_min(config.min_std)
+        if fixed_hand:
+            std[:, -1] = 0.0
         if float(costs[order[0]]) < best_cost:
             best, best_cost = samples[order[0]].clone(), float(costs[order[0]])
         history.append(best_cost)

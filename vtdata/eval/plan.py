@@ -232,7 +232,8 @@ def run_trial(
             while left > 0:
                 t0 = time.perf_counter()
                 obs = context.observation(env.snapshot() if isinstance(planner, OraclePlanner) else None)
-                result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=frame.hand_state)
+                hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
+                result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:
                     imagined = planner.imagine(obs, result.actions)

@@ -44,15 +44,18 @@ class Goal:
         latent: Vision latent ``(Sv, Dv)`` of the goal image.
         wrist_pos: Wrist position then [m] ``(3,)``.
         objects: Object positions then [m] ``(O, 3)``.
+        hand: Hand closure then (0 open .. 1 closed); the planner's hand under ``--hand-init goal``.
     """
 
     latent: torch.Tensor
     wrist_pos: np.ndarray
     objects: np.ndarray
+    hand: float = 0.0
 
     @classmethod
     def of_frame(cls, latent: torch.Tensor, frame: Frame) -> Goal:
-        return cls(latent, frame.wrist_pos.astype(np.float64).copy(), object_positions(frame.env_state))
+        wrist, objects = frame.wrist_pos.astype(np.float64).copy(), object_positions(frame.env_state)
+        return cls(latent, wrist, objects, float(frame.hand_state))
 
 
 def object_positions(env_state: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from vtdata.errors import VtdataError
 
 logger = logging.getLogger(__name__)
 
-HAND_INITS = ("zero", "hold")  # as vtwm.cem.HAND_INITS (not imported: torch)
+HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
