@@ -38,7 +38,7 @@ def test_same_videos_and_statistics_as_lerobots_streaming_encoder(tmp_path):
         assert set(stats_a) == set(stats_b)
         for name in ("mean", "std", "min", "max"):
             assert np.shape(stats_a[name]) == np.shape(stats_b[name])
-            np.testing.assert_allclose(stats_a[name], stats_b[name], rtol=0.05, atol=2.0)
+            np.testing.assert_array_equal(stats_a[name], stats_b[name], err_msg=name)
 
 
 def test_cancel_removes_temporaries(tmp_path):
@@ -93,3 +93,37 @@ def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
         (8, "hover", False, 12),
     ]
     assert ds[23][schema.tactile_key("ring")].shape == (3, 24, 32)
+
+
+def test_skipping_the_image_embedding_pass_leaves_the_episode_table_as_it_was():
+    import json
+
+    import datasets
+    from lerobot.datasets.feature_utils import get_hf_features_from_features
+    from lerobot.datasets.io_utils import embed_images
+
+    from vtdata.dataset import schema
+    from vtdata.dataset.encoding import embedding_only_images
+
+    features = schema.build_features((32, 48), (24, 32), ["box.x"])
+    features = {**features, "index": {"dtype": "int64", "shape": (1,), "names": None}}
+    hf_features = get_hf_features_from_features(features)
+    assert not any(isinstance(f, datasets.Image) for f in hf_features.values())  # every camera is a video
+    rng = np.random.default_rng(0)
+    rows = {}
+    for key, feature in hf_features.items():
+        if isinstance(feature, datasets.Value):
+            rows[key] = [("grasp" if feature.dtype == "string" else rng.integers(0, 2)) for _ in range(6)]
+        else:
+            rows[key] = [rng.normal(size=feature.length).astype(np.float32) for _ in range(6)]
+    dataset = datasets.Dataset.from_dict(rows, features=hf_features, split="train")
+    embedded = embed_images(dataset).with_format("arrow")[:]
+    from lerobot.datasets import dataset_writer
+
+    with embedding_only_images():
+        skipped = dataset_writer.embed_images(dataset).with_format("arrow")[:]
+    assert dataset_writer.embed_images is embed_images  # restored
+    assert skipped.equals(embedded)
+    # the features stored in the Parquet schema are the same; datasets.map only adds its cache key
+    ours, theirs = (json.loads(t.schema.metadata[b"huggingface"]) for t in (skipped, embedded))
+    assert theirs.pop("fingerprint") and ours == theirs

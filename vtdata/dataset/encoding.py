@@ -14,9 +14,11 @@ another, one codec thread each, when the episode is saved.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
@@ -24,8 +26,10 @@ from typing import Any
 
 import av
 import numpy as np
-from lerobot.datasets.compute_stats import RunningQuantileStats, auto_downsample_height_width, sample_indices
+from lerobot.datasets.compute_stats import auto_downsample_height_width, sample_indices
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from vtdata.dataset.image_stats import ImageQuantileStats
 
 
 def quiet_codecs() -> None:
@@ -94,7 +98,7 @@ class SequentialVideoEncoder:
         frames = self._frames[video_key]
         encoder = self._encoder_for(video_key)
         path = self._dirs[video_key] / f"{video_key.replace('/', '_')}_streaming.mp4"
-        stats = RunningQuantileStats()
+        stats = ImageQuantileStats()  # LeRobot's RunningQuantileStats, same numbers, faster
         stat_frames = set(sample_indices(len(frames)))  # the frames LeRobot samples for image stats
         with av.open(str(path), "w") as container:
             stream = container.add_stream(
@@ -142,11 +146,43 @@ class SequentialVideoEncoder:
             self._closed = True
 
 
+@contextlib.contextmanager
+def embedding_only_images() -> Iterator[None]:
+    """Within the block, LeRobot's writer skips ``embed_images`` for tables with no image feature.
+
+    ``embed_images`` maps Hugging Face ``datasets``' ``embed_table_storage`` over the episode table row
+    by row (0.5 s for a 190-frame push episode here) to embed image files into the Parquet rows; a
+    table whose features hold no image (every camera a video) comes out of it with the same rows and
+    features; only the fingerprint (``datasets``' cache key) that ``map`` stamps into the schema
+    metadata is missing (``tests/test_encoding.py`` compares the two tables).
+    """
+    from datasets.features.features import require_storage_embed
+    from lerobot.datasets import dataset_writer
+
+    embed = dataset_writer.embed_images
+
+    def embed_when_needed(dataset: Any) -> Any:
+        if any(require_storage_embed(feature) for feature in dataset.features.values()):
+            return embed(dataset)
+        return dataset
+
+    dataset_writer.embed_images = embed_when_needed
+    try:
+        yield
+    finally:
+        dataset_writer.embed_images = embed
+
+
 class VtdataLeRobotDataset(LeRobotDataset):
     """A ``LeRobotDataset`` whose ``streaming_encoding=True`` uses :class:`SequentialVideoEncoder`.
 
-    Only the writer differs; what it writes is a plain LeRobot v3 dataset.
+    Only the writer differs; what it writes is a plain LeRobot v3 dataset. ``save_episode`` skips the
+    image-embedding pass when no feature is an image (:func:`embedding_only_images`).
     """
+
+    def save_episode(self, episode_data: dict | None = None, parallel_encoding: bool = True) -> None:
+        with embedding_only_images():
+            super().save_episode(episode_data, parallel_encoding)
 
     @staticmethod
     def _build_streaming_encoder(
