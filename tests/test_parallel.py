@@ -48,6 +48,13 @@ def test_two_workers_record_the_same_episodes_frame_for_frame(pair):
             assert np.array_equal(va[key], vb[key]), (e, key)
         assert raw_log_path(two.root, e).read_bytes() == raw_log_path(one.root, e).read_bytes()
     assert check_dataset(two.root) == [] and not pending(two.root)
+
+    def files(root: Path) -> list[str]:  # one data and one video file per episode and stream, as one process writes
+        return sorted(
+            str(p.relative_to(root)) for d in ("data", "videos") for p in (root / d).rglob("*") if p.is_file()
+        )
+
+    assert files(two.root) == files(one.root) and len(files(one.root)) == one.total_episodes * (1 + len(one.video_keys))
     assert fix_episode_file_indices(two.root) == 0  # LeRobot's aggregation mis-numbers them; fixed after
 
 

@@ -5,7 +5,8 @@ into N contiguous chunks. Worker *k* records its chunk into ``OUT.shards/shard-K
 dataset written through a :class:`~vtdata.dataset.recorder.Recorder` (so a kill costs at most the episode
 being saved, as in one process). When the workers are done, or stopped, the finished episodes of the
 shards are merged after OUT's own, in shard order, by LeRobot's ``aggregate_datasets``: the dataset then
-holds the same episodes, in the same order, as ``--workers 1`` would have written.
+holds the same episodes, in the same order, as ``--workers 1`` would have written, in the same files (one
+data and one video file per episode and stream: ``concatenate_videos=False``, ``concatenate_data=False``).
 
 The merge never leaves OUT half-written: the merged dataset is built beside it (``OUT.merging``) and
 checked, then ``OUT -> OUT.old``, ``OUT.merging -> OUT``, the shards and ``OUT.old`` are deleted.
@@ -132,8 +133,16 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
         fix_episode_file_indices(root)
     merging = _merging(out)
     shutil.rmtree(merging, ignore_errors=True)
+    # Each source file is copied, not appended: the files stay one per episode, as one process writes them.
+    # LeRobot's packing re-muxes the growing destination video for every file appended to it, which is
+    # quadratic in the episodes (64 push episodes: 59 s of a 192 s recording).
     aggregate_datasets(
-        repo_ids=[f"vtdata/{r.name}" for r in roots], aggr_repo_id=f"vtdata/{out.name}", roots=roots, aggr_root=merging
+        repo_ids=[f"vtdata/{r.name}" for r in roots],
+        aggr_repo_id=f"vtdata/{out.name}",
+        roots=roots,
+        aggr_root=merging,
+        concatenate_videos=False,
+        concatenate_data=False,
     )
     fix_episode_file_indices(merging)
     _carry_files(out if own else None, sources, merging)
