@@ -13,6 +13,7 @@ from vtwm.cem import (
     CEMError,
     cem,
     latent_goal_cost,
+    latent_touch_goal_cost,
     quat_to_rotvec,
     rotvec_to_quat,
 )
@@ -198,3 +199,39 @@ def test_a_goal_hand_is_not_searched():
     free = []
     cem(lambda x: free.append(x) or cost(x), 3, CEMConfig(population=64, horizon=3, hand_init="hold"), closed)
     assert not torch.all(free[0][..., -1] == 1.0)  # under hold it is searched from there
+
+
+def test_a_touch_cost_finds_the_plan_whose_imagined_touch_matches_the_goal():
+    """Where the imagined scene is the same for every plan (a grasp the camera cannot see), the vision
+    cost ranks nothing and the touch term finds the plan that gives the goal's touch."""
+    scale = ActionScale(np.full(3, 0.02, np.float32), np.full(3, 0.1, np.float32))
+    mix = torch.randn(3 * PLAN_DIM, 2 * 4, generator=torch.Generator().manual_seed(5))
+    scene = torch.randn(6, 4, generator=torch.Generator().manual_seed(6))
+
+    def rollout(chunks):  # (P, H, A, 8) -> vision (P, H, 6, 4), touch (P, H, 2, 4)
+        p, h = chunks.shape[:2]
+        plan = chunks[..., :7].mean(dim=2).reshape(p, -1)  # back to plan-ish units
+        touch = (plan @ mix).reshape(p, 1, 2, 4).expand(p, h, 2, 4)
+        return scene.expand(p, h, 6, 4), touch
+
+    target = torch.zeros(3, PLAN_DIM)
+    target[:, 2] = -0.8
+    goal_touch = rollout(scale.to_chunks(target)[None])[1][0, -1]
+    vision_only = latent_goal_cost(lambda c: rollout(c)[0], scene, scale)
+    candidates = torch.randn(8, 3, PLAN_DIM, generator=torch.Generator().manual_seed(7))
+    assert torch.unique(vision_only(candidates)).numel() == 1  # vision cannot tell the plans apart
+    cost = latent_touch_goal_cost(rollout, scene, goal_touch, scale)
+    start = float(cost(torch.zeros(1, 3, PLAN_DIM))[0])
+    result = cem(cost, PLAN_DIM, CEMConfig(horizon=3, iterations=8, seed=0))
+    blind = cem(vision_only, PLAN_DIM, CEMConfig(horizon=3, iterations=8, seed=0)).actions
+    blind_cost = float(cost(blind[None])[0])
+    assert result.cost < 0.3 * start and result.cost < 0.3 * blind_cost  # its touch is near the goal's
+    # an equal per-element error weighs the same in both streams (weight 1), and twice with weight 2
+    one = lambda v, t: lambda c: (scene.expand(c.shape[0], 1, 6, 4) + v, goal_touch.expand(c.shape[0], 1, 2, 4) + t)  # noqa: E731
+    both = latent_touch_goal_cost(one(0.5, 0.5), scene, goal_touch, scale)(torch.zeros(1, 3, PLAN_DIM))
+    seen = latent_touch_goal_cost(one(0.5, 0.0), scene, goal_touch, scale)(torch.zeros(1, 3, PLAN_DIM))
+    torch.testing.assert_close(both, 2 * seen)
+    felt2 = latent_touch_goal_cost(one(0.0, 0.5), scene, goal_touch, scale, weight=2.0)(torch.zeros(1, 3, PLAN_DIM))
+    torch.testing.assert_close(felt2, 2 * seen)
+    with pytest.raises(CEMError, match="touch weight"):
+        latent_touch_goal_cost(rollout, scene, goal_touch, scale, weight=0.0)

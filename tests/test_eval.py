@@ -168,6 +168,23 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
     assert "train-wm" in capsys.readouterr().err
 
 
+def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):
+    out = runs["root"] / "touch" / "report.json"
+    small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]
+    small += ["--protocol", "final", "--max-demo-seconds", "2", "--cost", "latent+touch", "--touch-weight", "2"]
+    assert cli_main(["eval-plan", "--task", "push", "--checkpoint", str(runs["vt"]), "--out", str(out), *small]) == 0
+    (trial,) = json.loads(out.read_text())["models"]["vt"]["per_trial"]
+    assert np.isfinite(trial["final_cost"]) and trial["plans"] == 1
+    capsys.readouterr()
+    for spec in (str(runs["v"]), "oracle", "copy-last"):
+        argv = ["eval-plan", "--task", "push", "--checkpoint", spec, "--dataset", str(runs["data"]), *small]
+        assert cli_main([*argv, "--out", str(out.with_name(f"{Path(spec).stem}.json"))]) == 2, spec
+        assert "only a world model with a tactile stream (VT-WM)" in capsys.readouterr().err
+    assert (
+        cli_main(["eval-plan", "--task", "push", "--checkpoint", str(runs["vt"]), *small, "--touch-weight", "0"]) == 2
+    )
+
+
 TIMINGS = ("plan_time_s", "plan_time_per_plan_s", "wall_s")
 
 

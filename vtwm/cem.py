@@ -241,3 +241,37 @@ def latent_goal_cost(
         return (final - goal).flatten(1).norm(dim=1)
 
     return cost
+
+
+def latent_touch_goal_cost(
+    rollout: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+    goal: torch.Tensor,
+    goal_touch: torch.Tensor,
+    scale: ActionScale,
+    weight: float = 1.0,
+) -> Callable[[torch.Tensor], torch.Tensor]:
+    """The latent cost plus the same distance between the last imagined tactile latents and the goal's.
+
+    The touch term is scaled by ``sqrt(Sv * Dv / (St * Dt))``, so that with ``weight`` 1 an equal
+    per-element error weighs the same in both streams: a grasp the goal shows (fingertips in contact)
+    costs what a scene error of the same size costs, where the scene barely shows it.
+
+    Args:
+        rollout: Dataset action chunks ``(P, H, chunk, 8)`` -> imagined vision ``(P, H, Sv, Dv)`` and
+            tactile ``(P, H, St, Dt)`` latents.
+        goal: Goal vision latents ``(Sv, Dv)``.
+        goal_touch: Goal tactile latents ``(St, Dt)``.
+        scale: Plan units -> dataset actions.
+        weight: Weight of the touch term (> 0).
+    """
+    if not weight > 0:
+        raise CEMError(f"the touch weight must be > 0, got {weight}")
+    balance = weight * (goal.numel() / goal_touch.numel()) ** 0.5
+
+    def cost(plan: torch.Tensor) -> torch.Tensor:
+        vision, touch = rollout(scale.to_chunks(plan))
+        seen = (vision[:, -1] - goal).flatten(1).norm(dim=1)  # (P,)
+        felt = (touch[:, -1] - goal_touch).flatten(1).norm(dim=1)  # (P,)
+        return seen + balance * felt
+
+    return cost

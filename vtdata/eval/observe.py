@@ -105,6 +105,19 @@ class LiveEncoder:
             tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
         return vision, torch.cat(tokens, dim=0)
 
+    @torch.no_grad()
+    def encode_touch(self, frame: Frame) -> torch.Tensor:
+        """Tactile latents ``(St, Dt)`` of one frame on its own (a goal frame), the earlier frames left
+        as they are; a pair encoder sees the frame paired with itself (no motion)."""
+        if not self.use_tactile:
+            raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
+        tokens = []
+        for finger, enc in zip(self.fingers, self.tactile, strict=True):
+            now = frame.tactile[finger]
+            x = np.stack([now, now])[None] if self.pairs else now[None]
+            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
+        return torch.cat(tokens, dim=0)
+
     def encode_scene(self, image: np.ndarray) -> torch.Tensor:
         """Vision latents ``(Sv, Dv)`` of one RGB image ``(H, W, 3)`` (a goal image)."""
         with torch.no_grad():

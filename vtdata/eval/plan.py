@@ -69,8 +69,11 @@ class PlanEvalConfig:
             ``reset``, or a phase of the demonstrator (the state at its first frame).
         subgoals: With protocol paper: the phases whose ends are the subgoals instead of the task's
             declared ones (empty: the task's; ``done``: the demonstrator's last frame).
-        cost: latent (L2 of the vision latents, what a world model can score) or privileged (the wrist's and
-            objects' distance to the goal state: the oracle only).
+        cost: latent (L2 of the vision latents, what a world model can score), privileged (the wrist's and
+            objects' distance to the goal state: the oracle only) or latent+touch (latent plus the L2 of the
+            imagined tactile latents to the goal frame's: a world model that imagines touch, VT-WM, only).
+        touch_weight: Weight of the touch term of ``latent+touch`` (1: an equal per-element error weighs
+            the same in both streams).
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
@@ -92,6 +95,7 @@ class PlanEvalConfig:
     start: str = "task"
     subgoals: tuple[str, ...] = ()
     cost: str = field(default="latent", metadata={"choices": COSTS})
+    touch_weight: float = 1.0
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
     exact_rollout: bool = False
@@ -110,6 +114,8 @@ class PlanEvalConfig:
             raise VtdataError(f"workers and threads must be >= 1, got {self.workers} and {self.threads}")
         if self.trials < 1 or self.attempts < 1:
             raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
+        if not self.touch_weight > 0:
+            raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS)):  # fmt: skip
@@ -224,6 +230,8 @@ def run_trial(
         image = goal_images[k] if goal_images is not None else milestone.frame.scene
         assert image is not None
         goal = Goal.of_frame(encoder.encode_scene(image), milestone.frame)
+        if cfg.cost == "latent+touch":
+            goal.touch = encoder.encode_touch(milestone.frame)
         cost, calls = float("nan"), 0
         for calls in range(1, cfg.attempts + 1):
             context = _Context(planner.context, chunk)
@@ -283,6 +291,11 @@ def run_trial(
 
 def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale, ckpt_model: object = None) -> Planner:
     """The planner ``spec`` names: a loaded checkpoint's model, ``oracle``, ``copy-last`` or ``random``."""
+    if cfg.cost == "latent+touch" and not getattr(getattr(ckpt_model, "config", None), "use_tactile", False):
+        raise VtdataError(
+            f"--cost latent+touch scores imagined touch: only a world model with a tactile stream (VT-WM) can plan "
+            f"with it, not {spec}; use --cost latent"
+        )
     if spec == "oracle":
         from vtdata.learning.cache import cache_specs
         from vtdata.learning.encoders import scene_encoder
@@ -290,11 +303,18 @@ def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale,
         ds = VtDataset(root)
         encoder = scene_encoder(ds, cache_specs(root)["vision"])
         return OraclePlanner(cfg.task, ds.env_config(), encoder, scale, cfg.cem, cfg.cost, cfg.threads)
-    if cfg.cost != "latent":
-        raise VtdataError(f"--cost {cfg.cost} reads the true state: only the oracle can plan with it, not {spec}")
+    if cfg.cost == "privileged":
+        raise VtdataError(f"--cost privileged reads the true state: only the oracle can plan with it, not {spec}")
     if spec == "copy-last":
         return CopyLastPlanner(scale, cfg.cem)
     if spec == "random":
         return RandomPlanner(scale, cfg.cem)
     assert ckpt_model is not None
-    return WorldModelPlanner(ckpt_model, scale, cfg.cem, cached=not cfg.exact_rollout)  # type: ignore[arg-type]
+    return WorldModelPlanner(
+        ckpt_model,  # type: ignore[arg-type]
+        scale,
+        cfg.cem,
+        cached=not cfg.exact_rollout,
+        cost=cfg.cost,
+        touch_weight=cfg.touch_weight,
+    )

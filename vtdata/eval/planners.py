@@ -25,13 +25,13 @@ from teleop.env import EnvConfig, Frame, SimEnv, SimState
 from teleop.names import PALM_SITE
 from teleop.rollout import BatchRollout
 from teleop.scene import SCENE_CAMERA
-from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost
+from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost, latent_touch_goal_cost
 from vtwm.encoders.base import FrameEncoder
 from vtwm.model import WorldModel
 
 Cost = Callable[[torch.Tensor], torch.Tensor]
 REFERENCES = ("oracle", "copy-last", "random")  # --checkpoint names that are not checkpoint files
-COSTS = ("latent", "privileged")
+COSTS = ("latent", "privileged", "latent+touch")
 WRIST_REACHED = 0.03  # a subgoal is reached with the wrist this close to the demonstrator's [m]
 OBJECT_REACHED = 0.02  # and every object this close to where it was then [m]
 
@@ -45,12 +45,14 @@ class Goal:
         wrist_pos: Wrist position then [m] ``(3,)``.
         objects: Object positions then [m] ``(O, 3)``.
         hand: Hand closure then (0 open .. 1 closed); the planner's hand under ``--hand-init goal``.
+        touch: Tactile latents ``(St, Dt)`` of the goal frame (for ``--cost latent+touch``), or None.
     """
 
     latent: torch.Tensor
     wrist_pos: np.ndarray
     objects: np.ndarray
     hand: float = 0.0
+    touch: torch.Tensor | None = None
 
     @classmethod
     def of_frame(cls, latent: torch.Tensor, frame: Frame) -> Goal:
@@ -127,26 +129,49 @@ class Planner:
 
 
 class WorldModelPlanner(Planner):
-    """CEM in a trained world model's imagination, scored by the latent goal cost."""
+    """CEM in a trained world model's imagination, scored by the latent goal cost.
+
+    Args:
+        cost: ``latent`` (the vision latents, the paper's) or ``latent+touch`` (plus the imagined tactile
+            latents against the goal frame's: a model that imagines touch only).
+        touch_weight: Weight of the touch term under ``latent+touch``.
+    """
 
     name = "world model"
 
-    def __init__(self, model: WorldModel, scale: ActionScale, config: CEMConfig, cached: bool = True) -> None:
+    def __init__(
+        self,
+        model: WorldModel,
+        scale: ActionScale,
+        config: CEMConfig,
+        cached: bool = True,
+        cost: str = "latent",
+        touch_weight: float = 1.0,
+    ) -> None:
         super().__init__(scale, config, model.config.context, model.config.use_tactile)
-        self.model, self.cached = model, cached
+        if cost not in ("latent", "latent+touch"):
+            raise ValueError(f"a world model plans with --cost latent or latent+touch, not {cost!r}")
+        if cost == "latent+touch" and not model.config.use_tactile:
+            raise ValueError("--cost latent+touch needs a model that imagines touch; this one is vision-only (V-WM)")
+        self.model, self.cached, self.cost_kind, self.touch_weight = model, cached, cost, touch_weight
 
-    def _rollout(self, obs: Observation) -> Callable[[torch.Tensor], torch.Tensor]:
-        def rollout(chunks: torch.Tensor) -> torch.Tensor:  # (P, H, A, 8) -> (P, H, Sv, Dv)
+    def _rollout(self, obs: Observation) -> Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor | None]]:
+        def rollout(chunks: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:  # (P, H, A, 8) -> latents
             actions = torch.cat([obs.past[None].expand(chunks.shape[0], -1, -1, -1), chunks], dim=1)
-            return self.model.rollout(obs.vision, actions, obs.tactile, cached=self.cached)[0]
+            return self.model.rollout(obs.vision, actions, obs.tactile, cached=self.cached)  # (P, H, S, D) each
 
         return rollout
 
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
-        return latent_goal_cost(self._rollout(obs), goal.latent, self.scale)
+        rollout = self._rollout(obs)
+        if self.cost_kind == "latent":
+            return latent_goal_cost(lambda chunks: rollout(chunks)[0], goal.latent, self.scale)
+        if goal.touch is None:
+            raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
+        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)  # type: ignore[arg-type]
 
     def imagine(self, obs: Observation, plan: torch.Tensor) -> torch.Tensor:
-        return self._rollout(obs)(self.scale.to_chunks(plan)[None])[0]
+        return self._rollout(obs)(self.scale.to_chunks(plan)[None])[0][0]
 
 
 class CopyLastPlanner(Planner):
@@ -207,8 +232,8 @@ class OraclePlanner(Planner):
         threads: int = 1,
     ) -> None:
         super().__init__(scale, config)
-        if cost not in COSTS:
-            raise ValueError(f"Unknown cost {cost!r}. Valid: {', '.join(COSTS)}")
+        if cost not in ("latent", "privileged"):
+            raise ValueError(f"the oracle plans with --cost latent or privileged, not {cost!r}")
         self.cost_kind = cost
         self.encoder = encoder
         self.env = SimEnv(task, dataclasses.replace(env_config, render_camera=False, render_tactile=False))
