@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from lerobot.datasets.compute_stats import RunningQuantileStats
 
+PIXEL_VALUES = np.arange(256, dtype=np.float32).astype(np.float64)  # what np.histogram compares with the edges
+
 
 class ImageQuantileStats(RunningQuantileStats):
     """``RunningQuantileStats`` for batches of 8-bit pixels, shaped ``(..., C)``.
@@ -65,11 +67,11 @@ class ImageQuantileStats(RunningQuantileStats):
         self._count += num_elements
         self._mean += (batch_mean - self._mean) * (num_elements / self._count)
         self._mean_of_squares += (batch_mean_of_squares - self._mean_of_squares) * (num_elements / self._count)
-        self._add_counts(counts, values.dtype)
+        self._add_counts(counts)
 
-    def _add_counts(self, counts: np.ndarray, dtype: np.dtype) -> None:
+    def _add_counts(self, counts: np.ndarray) -> None:
         """Add each channel's 256 value counts to the bins ``np.histogram`` puts those values in."""
-        values = np.arange(256, dtype=dtype).astype(np.float64)
+        values = PIXEL_VALUES
         for hist, edges, row in zip(self._histograms, self._bin_edges, counts, strict=True):
             present = row > 0
             # np.histogram's bins: [edges[k], edges[k + 1]), the last one closed; values outside are dropped

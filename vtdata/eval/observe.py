@@ -97,13 +97,7 @@ class LiveEncoder:
         self._history.append(frame.tactile)
         if not self.use_tactile:
             return vision, None
-        earlier = self._history[0]
-        tokens = []
-        for finger, enc in zip(self.fingers, self.tactile, strict=True):
-            now = frame.tactile[finger]
-            x = np.stack([earlier[finger], now])[None] if self.pairs else now[None]
-            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
-        return vision, torch.cat(tokens, dim=0)
+        return vision, self._tactile_tokens(frame.tactile, self._history[0])
 
     @torch.no_grad()
     def encode_touch(self, frame: Frame) -> torch.Tensor:
@@ -111,10 +105,13 @@ class LiveEncoder:
         as they are; a pair encoder sees the frame paired with itself (no motion)."""
         if not self.use_tactile:
             raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
+        return self._tactile_tokens(frame.tactile, frame.tactile)
+
+    def _tactile_tokens(self, now: dict[str, np.ndarray], earlier: dict[str, np.ndarray]) -> torch.Tensor:
+        """``(St, Dt)``: each finger's image encoded (with ``earlier``'s for a pair encoder), in cache order."""
         tokens = []
         for finger, enc in zip(self.fingers, self.tactile, strict=True):
-            now = frame.tactile[finger]
-            x = np.stack([now, now])[None] if self.pairs else now[None]
+            x = np.stack([earlier[finger], now[finger]])[None] if self.pairs else now[finger][None]
             tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
         return torch.cat(tokens, dim=0)
 
