@@ -5,7 +5,8 @@ Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its
 object with every task's figures. With ``--workers N [N ...]``: ``vtdata record --workers N`` end to end
 (start-up, simulation, encoding and the merge included) for each count on the same episodes, episodes per
 hour and real-time factor per count, and the scaling against the first count (``--pin-first``: that one
-pinned to one core, so the scaling is per core).
+pinned to one core, so the scaling is per core); for N > 1, when the output was opened, each worker was
+ready and done (seconds after the call), and how long the merge took.
 """
 
 from __future__ import annotations
@@ -74,8 +75,20 @@ def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool =
     """Wall time of the whole ``record`` call per worker count (the same episodes each time); with
     ``pin_first`` the first count runs pinned to one core (its encoder and renderer threads too), the
     baseline that N workers on N cores are compared with."""
+    import logging
+
     from vtdata.collect.record import RecordConfig, record
 
+    splits: list[dict] = []  # where a --workers run's time went, from record_parallel's log record
+
+    class Split(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if hasattr(record, "split"):
+                splits.append(record.split)
+
+    log = logging.getLogger("vtdata.collect.parallel")
+    log.addHandler(Split())
+    log.setLevel(logging.INFO)
     rows = []
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     for k, workers in enumerate(counts):
@@ -83,6 +96,7 @@ def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool =
         pinned = pin_first and k == 0 and bool(cores)
         if pinned:
             os.sched_setaffinity(0, {cores[0]})
+        splits.clear()
         start = time.perf_counter()
         try:
             new = record(RecordConfig(task=task, episodes=episodes, out=out, workers=workers), progress=False)
@@ -95,6 +109,9 @@ def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool =
         rows.append({"workers": workers, "cores": 1 if pinned else len(cores), "episodes": len(new), "wall_s": round(wall, 1),
                      "episodes_per_hour": round(3600 * len(new) / wall, 1),
                      "real_time_factor": round(simulated / wall, 3)})  # fmt: skip
+        if splits:  # seconds after the call: output opened, each worker ready and done; the merge's length
+            rows[-1]["split_s"] = {k: [round(x, 1) for x in v] if isinstance(v, list) else round(v, 1)
+                                   for k, v in splits[0].items()}  # fmt: skip
     for row in rows:
         row["scaling"] = round(row["episodes_per_hour"] / rows[0]["episodes_per_hour"], 2)
     return rows
@@ -115,6 +132,8 @@ def main() -> None:
             print(f"{tasks[0]} --workers {row['workers']} on {row['cores']} core(s): {row['episodes']} episodes in {row['wall_s']} s, "
                   f"{row['episodes_per_hour']} episodes/h, real-time factor {row['real_time_factor']:.2f}x, "
                   f"scaling {row['scaling']:.2f}x")  # fmt: skip
+            if "split_s" in row:
+                print("    seconds after the call: " + "; ".join(f"{k} {v}" for k, v in row["split_s"].items()))
         print(json.dumps({"task": tasks[0], "workers": rows}))
         return
     results = []

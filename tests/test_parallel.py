@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from teleop.env import EnvConfig, SimEnv
-from vtdata.collect.parallel import _worker, fix_episode_file_indices, pending, settle_merge, shards_root
+from vtdata.collect.parallel import (
+    _boundaries,
+    _check_merged,
+    _worker,
+    fix_episode_file_indices,
+    pending,
+    settle_merge,
+    shards_root,
+)
 from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
 from vtdata.dataset import schema
 from vtdata.dataset.check import check_dataset
@@ -69,7 +77,7 @@ def test_an_interrupted_parallel_recording_is_merged_by_resume_without_a_duplica
     env.close()
     events: queue.Queue = queue.Queue()
     _worker(str(shards_root(out) / "shard-000"), jobs, config, EnvConfig(), events)  # type: ignore[arg-type]
-    assert events.get_nowait()[0] == "saved" and pending(out)
+    assert [events.get_nowait()[0] for _ in range(3)] == ["ready", "saved", "done"] and pending(out)
     with pytest.raises(VtdataError, match="--resume to merge them"):
         record(_config(out, 2, episodes=1), progress=False)
     record(_config(out, 2, episodes=2, exist="resume"), progress=False)
@@ -77,6 +85,38 @@ def test_an_interrupted_parallel_recording_is_merged_by_resume_without_a_duplica
     assert len(seeds) == 3 + 1 + 2 and len(set(seeds)) == len(seeds)
     assert check_dataset(out) == [] and not pending(out)
     assert all(raw_log_path(out, e).is_file() for e in range(len(seeds)))
+
+
+def test_the_merge_check_finds_a_wrong_span_misplaced_rows_and_a_missing_video(pair, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    assert _boundaries(2, [3, 1]) == [2, 4, 5] and _boundaries(0, [1]) == [0]
+    all_three = range(3)
+    assert _check_merged(pair[1], 3, all_three, [0, 2]) == []
+
+    def broken(name: str, column: str, episode: int, delta: float) -> Path:
+        root = tmp_path / name
+        shutil.copytree(pair[1], root)
+        path = next((root / "meta" / "episodes").rglob("*.parquet"))
+        table = pq.read_table(path)
+        values = table.column(column).to_pylist()
+        values[episode] += delta
+        i = table.column_names.index(column)
+        table = table.set_column(i, table.schema.field(column), pa.array(values, type=table.schema.field(column).type))
+        pq.write_table(table, path)
+        return root
+
+    scene = f"videos/{schema.SCENE_KEY}"
+    problems = _check_merged(broken("span", f"{scene}/to_timestamp", 1, 0.5), 3, all_three, [])
+    assert len(problems) == 1 and problems[0].startswith(f"episode 1: {schema.SCENE_KEY} spans")
+    problems = _check_merged(broken("rows", "dataset_from_index", 2, 1), 3, all_three, [])
+    assert len(problems) == 1 and problems[0].startswith("episode 2: rows")
+    root = tmp_path / "missing"
+    shutil.copytree(pair[1], root)
+    video = sorted((root / "videos" / schema.tactile_key("index")).rglob("*.mp4"))[1]
+    video.unlink()
+    assert _check_merged(root, 3, all_three, [])[0].startswith("it does not load")  # LeRobot's load notices
 
 
 def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):

@@ -23,6 +23,7 @@ import os
 import queue as queue_module
 import shutil
 import signal
+import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -146,9 +147,10 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
     )
     fix_episode_file_indices(merging)
     _carry_files(out if own else None, sources, merging)
+    counts = [VtDataset(s).total_episodes for s in sources]
     before = VtDataset(out).total_episodes if own else 0
-    merged = sum(VtDataset(s).total_episodes for s in sources)
-    problems = _check_merged(merging, before + merged, range(before, before + merged))
+    merged = sum(counts)
+    problems = _check_merged(merging, before + merged, range(before, before + merged), _boundaries(before, counts))
     if problems:
         shutil.rmtree(merging)
         raise VtdataError(f"merging {shards_root(out)} into {out} gave an unsound dataset: {problems[0]}")
@@ -192,10 +194,22 @@ def fix_episode_file_indices(root: Path) -> int:
     return fixed
 
 
-def _check_merged(root: Path, episodes: int, merged: range) -> list[str]:
-    """Whether LeRobot loads the merged dataset with ``episodes`` episodes, vtdata reads a record for each,
-    and the first and last frame of each merged one decode at the offsets the merge gave them (the
-    shards' own frames were checked as they were saved)."""
+def _boundaries(before: int, counts: list[int]) -> list[int]:
+    """The first and last episode of each source, after ``before`` episodes: where the merge's offsets change."""
+    edges: set[int] = set()
+    start = before
+    for count in counts:
+        edges.update((start, start + count - 1))
+        start += count
+    return sorted(edges)
+
+
+def _check_merged(root: Path, episodes: int, merged: range, decode: list[int]) -> list[str]:
+    """Whether LeRobot loads the merged dataset with ``episodes`` episodes (its load notices a missing
+    file), vtdata reads a record for each, each ``merged`` episode's rows are contiguous and each stream
+    spans as long as the episode, and the first and last frames of each ``decode`` episode (each source's
+    first and last, where the merge's offsets change) decode as that episode's. The shards' frames were
+    checked as they were saved; decoding every merged episode's took a third of the merge (0.11 s each)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     try:
@@ -205,9 +219,22 @@ def _check_merged(root: Path, episodes: int, merged: range) -> list[str]:
         return [f"it does not load: {type(exc).__name__}: {str(exc).splitlines()[0][:300]}"]
     if ds.num_episodes != episodes or len(records) != episodes:
         return [f"{ds.num_episodes} episodes in LeRobot's metadata, {len(records)} records, {episodes} expected"]
+    meta = ds.meta
+    names = ["dataset_from_index", "dataset_to_index", "length"]
+    names += [f"videos/{key}/{end}_timestamp" for key in meta.video_keys for end in ("from", "to")]
+    column = {name: list(meta.episodes[name]) for name in names}  # read once: a column read copies it
     problems = []
     for e in merged:
-        start, end = (int(ds.meta.episodes[k][e]) for k in ("dataset_from_index", "dataset_to_index"))
+        first, end, length = (int(column[k][e]) for k in names[:3])
+        previous = int(column["dataset_to_index"][e - 1]) if e > 0 else 0
+        if first != previous or end - first != length:
+            problems.append(f"episode {e}: rows {first}-{end} for {length} frames after row {previous}")
+        for key in meta.video_keys:
+            span = column[f"videos/{key}/to_timestamp"][e] - column[f"videos/{key}/from_timestamp"][e]
+            if abs(span * meta.fps - length) > 0.5:
+                problems.append(f"episode {e}: {key} spans {span:.3f} s for {length} frames")
+    for e in decode:
+        start, end = (int(column[k][e]) for k in ("dataset_from_index", "dataset_to_index"))
         for index in (start, end - 1):
             try:
                 item = ds[index]
@@ -250,6 +277,10 @@ def _carry_files(own: Path | None, sources: list[Path], merging: Path) -> None:
         offset += count
 
 
+def _seconds(values: list[float]) -> str:
+    return ", ".join(f"{v:.1f}" for v in values) or "-"
+
+
 def open_output(config: RecordConfig, env_config: EnvConfig) -> tuple[Recorder, int, list]:
     """The output of a spread recording: its Recorder (validates OUT against the spec on ``--resume``,
     repairs it, holds the lock), the episodes it had, and the ``(slot, mode)`` jobs still to record."""
@@ -279,11 +310,17 @@ def record_shard(
 
 def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue) -> None:
     """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``."""
+
+    def ready(env: SimEnv, recorder: Recorder) -> list:  # simulation built, LeRobot imported: recording starts
+        events.put(("ready", shard, ""))
+        return jobs
+
     try:
         with stop.catching():
             record_shard(
-                Path(shard), jobs, config, env_config, saved=lambda r: events.put(("saved", r.mode, r.success))
-            )
+                Path(shard), jobs, config, env_config, saved=lambda r: events.put(("saved", r.mode, r.success)),
+                before=ready,
+            )  # fmt: skip
     except KeyboardInterrupt:
         events.put(("stopped", shard, ""))
     except BaseException as exc:  # reported to the parent, which raises it as one line
@@ -293,8 +330,12 @@ def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig,
 
 
 def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool = True) -> list[EpisodeRecord]:
-    """:func:`~vtdata.collect.record.record` with ``config.workers`` processes (see the module docstring)."""
+    """:func:`~vtdata.collect.record.record` with ``config.workers`` processes (see the module docstring).
+    Logs where the wall time went (``split`` in the record's extras: seconds from the call to the output
+    opened, to each worker ready and done, and the merge)."""
+    t0 = time.perf_counter()
     recorder, start, jobs = open_output(config, env_config)
+    opened, ready, done = time.perf_counter() - t0, [], []  # [s] after the call
     workers = min(config.workers, len(jobs))
     chunks = [jobs[k * len(jobs) // workers : (k + 1) * len(jobs) // workers] for k in range(workers)]
     root = shards_root(config.out)
@@ -328,7 +369,10 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
             if kind == "saved":
                 bar.set_postfix(mode=first, success=second)
                 bar.update(1)
+            elif kind == "ready":
+                ready.append(time.perf_counter() - t0)
             else:
+                done.append(time.perf_counter() - t0)
                 finished += 1
                 if kind == "error":
                     errors.append(second)
@@ -343,10 +387,14 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
         for proc in procs:
             proc.join()
         bar.close()
+        t_merge = time.perf_counter()
         try:
             merge_shards(config.out, frozenset(clean))  # every finished episode, also after an error or Ctrl-C
         finally:
             recorder.close()
+        split = {"opened": opened, "ready": ready, "done": done, "merge": time.perf_counter() - t_merge}
+        logger.info("%d workers: output opened after %.1f s, workers ready after %s s, done after %s s, merge %.1f s",
+                    workers, opened, _seconds(ready), _seconds(done), split["merge"], extra={"split": split})  # fmt: skip
     if interrupted:
         raise KeyboardInterrupt
     if errors:
