@@ -3,7 +3,8 @@
 Usage: python bench/merge.py [--shards 2 8 16] [--per-shard 4] [--seconds 3]
 
 ``vtdata record --workers N`` ends by merging the workers' shards into OUT
-(:func:`vtdata.collect.parallel.merge_shards`: LeRobot's ``aggregate_datasets``, the episode-file index
+(:func:`vtdata.collect.parallel.merge_shards`: the sources staged with their episodes' metadata in one
+file, LeRobot's ``aggregate_datasets``, the episode-file index
 fix, the raw logs carried over, then a check that LeRobot loads the result and the merged episodes'
 first and last frames decode). The bench records one shard of ``--per-shard`` push episodes (full sensor
 suite, cut at ``--seconds`` of simulated time), copies it into S shard folders (the merge reads them as
@@ -31,7 +32,16 @@ from vtdata.collect.parallel import merge_shards, open_output, record_shard, sha
 from vtdata.collect.record import RecordConfig
 from vtdata.dataset.reader import VtDataset
 
-STEPS = ("aggregate_datasets", "fix_episode_file_indices", "_carry_files", "_check_merged", "_shard_sources")
+STEPS = (
+    "stage_episode_metadata",
+    "aggregate_datasets",
+    "fix_episode_file_indices",
+    "_carry_files",
+    "_check_merged",
+    "_shard_sources",
+)
+# inside aggregate_datasets (LeRobot's own steps; their time is also in its figure)
+INNER = ("aggregate_videos", "aggregate_data", "aggregate_metadata", "finalize_aggregation")
 
 
 def timed_steps() -> dict[str, float]:
@@ -40,9 +50,9 @@ def timed_steps() -> dict[str, float]:
 
     from vtdata.collect import parallel
 
-    seconds = dict.fromkeys(STEPS, 0.0)
-    for name in STEPS:
-        module = aggregate if name == "aggregate_datasets" else parallel
+    seconds = dict.fromkeys(STEPS + INNER, 0.0)
+    for name in STEPS + INNER:
+        module = parallel if name in STEPS and name != "aggregate_datasets" else aggregate
         inner = getattr(module, name)
 
         def wrapper(*args, _inner=inner, _name=name, **kwargs):
@@ -79,7 +89,7 @@ def main() -> None:
             for k in range(count):
                 shutil.copytree(work / "template", shards_root(out) / f"shard-{k:03d}")
             clean = frozenset(f"shard-{k:03d}" for k in range(count))  # as after workers that ended normally
-            steps.update(dict.fromkeys(STEPS, 0.0))
+            steps.update(dict.fromkeys(STEPS + INNER, 0.0))
             start = time.perf_counter()
             merged = merge_shards(out, clean)
             total = time.perf_counter() - start
@@ -94,8 +104,11 @@ def main() -> None:
             )
             print(
                 f"{count:3d} shards, {merged:4d} episodes: merge {total:6.1f} s ("
-                + ", ".join(f"{k} {v:.1f}" for k, v in steps.items())
-                + f", other {total - sum(steps.values()):.1f}), {total / merged:.2f} s per episode",
+                + ", ".join(f"{k} {steps[k]:.1f}" for k in STEPS)
+                + f", other {total - sum(steps[k] for k in STEPS):.1f}), {total / merged:.2f} s per episode\n"
+                + "    in aggregate_datasets: "
+                + ", ".join(f"{k} {steps[k]:.1f}" for k in INNER)
+                + f", the sources' metadata loaded and the rest {steps['aggregate_datasets'] - sum(steps[k] for k in INNER):.1f}",
                 flush=True,
             )
             shutil.rmtree(out)

@@ -19,6 +19,7 @@ from vtdata.collect.parallel import (
     pending,
     settle_merge,
     shards_root,
+    stage_episode_metadata,
 )
 from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
 from vtdata.dataset import schema
@@ -117,6 +118,27 @@ def test_the_merge_check_finds_a_wrong_span_misplaced_rows_and_a_missing_video(p
     video = sorted((root / "videos" / schema.tactile_key("index")).rglob("*.mp4"))[1]
     video.unlink()
     assert _check_merged(root, 3, all_three, [])[0].startswith("it does not load")  # LeRobot's load notices
+
+
+def test_a_source_is_staged_with_its_episodes_metadata_in_one_file_and_left_as_it_was(pair, tmp_path):
+    from lerobot.datasets.io_utils import load_episodes
+
+    one = pair[0]  # one process: a metadata file per episode
+    files = sorted((one / "meta" / "episodes").rglob("*.parquet"))
+    before = [p.read_bytes() for p in files]
+    assert len(files) == 3
+    staged = stage_episode_metadata(one, tmp_path / "staged")
+    assert [p.relative_to(staged) for p in (staged / "meta" / "episodes").rglob("*.parquet")] == [
+        Path("meta/episodes/chunk-000/file-000.parquet")
+    ]
+    assert [p.read_bytes() for p in sorted((one / "meta" / "episodes").rglob("*.parquet"))] == before
+    a, b = load_episodes(one).to_pandas(), load_episodes(staged).to_pandas()
+    assert list(b["meta/episodes/file_index"]) == [0, 0, 0]
+    index = ["meta/episodes/chunk_index", "meta/episodes/file_index"]
+    assert a.drop(columns=index).equals(b.drop(columns=index))
+    video = next((one / "videos").rglob("*.mp4"))
+    assert (staged / video.relative_to(one)).stat().st_ino == video.stat().st_ino  # linked, not copied
+    assert stage_episode_metadata(pair[1], tmp_path / "again") == pair[1]  # merged: one file already
 
 
 def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):

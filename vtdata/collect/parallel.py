@@ -41,6 +41,7 @@ from vtdata.errors import VtdataError
 logger = logging.getLogger(__name__)
 
 LEROBOT_ENTRIES = ("meta", "data", "videos")  # what aggregate_datasets writes
+STAGING = "staging"  # under OUT.shards: the sources as the merge reads them (see stage_episode_metadata)
 STALE_ENTRIES = ("latents",)  # caches of the episodes before the merge: rebuilt by `vtdata encode`
 
 
@@ -130,21 +131,25 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
         return 0
     own = is_dataset(out) and VtDataset(out).total_episodes > 0
     roots = ([out] if own else []) + sources
-    for root in roots:
-        fix_episode_file_indices(root)
     merging = _merging(out)
     shutil.rmtree(merging, ignore_errors=True)
+    staging = shards_root(out) / STAGING
+    shutil.rmtree(staging, ignore_errors=True)
     # Each source file is copied, not appended: the files stay one per episode, as one process writes them.
     # LeRobot's packing re-muxes the growing destination video for every file appended to it, which is
-    # quadratic in the episodes (64 push episodes: 59 s of a 192 s recording).
+    # quadratic in the episodes (64 push episodes: 59 s of a 192 s recording). The same holds for the
+    # episodes' metadata, which LeRobot always packs: each source is read from a staged copy that holds
+    # it in one file (64 episodes: 5.5 s of a 10.3 s merge).
+    staged = [stage_episode_metadata(root, staging / f"{k:03d}-{root.name}") for k, root in enumerate(roots)]
     aggregate_datasets(
         repo_ids=[f"vtdata/{r.name}" for r in roots],
         aggr_repo_id=f"vtdata/{out.name}",
-        roots=roots,
+        roots=staged,
         aggr_root=merging,
         concatenate_videos=False,
         concatenate_data=False,
     )
+    shutil.rmtree(staging, ignore_errors=True)
     fix_episode_file_indices(merging)
     _carry_files(out if own else None, sources, merging)
     counts = [VtDataset(s).total_episodes for s in sources]
@@ -160,6 +165,39 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
     shutil.rmtree(shards_root(out))
     shutil.rmtree(_old(out))
     return merged
+
+
+def stage_episode_metadata(root: Path, staged: Path) -> Path:
+    """``root`` as LeRobot reads it, with its episodes' metadata in one file: ``root`` itself when it is
+    already, else a copy in ``staged`` (data, videos and the other metadata hard-linked; ``root`` is
+    not changed). ``vtdata record`` writes one metadata file per episode, so that a kill loses nothing;
+    LeRobot's aggregation appends each of them to its growing destination file, re-reading and
+    rewriting it every time."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    episodes = Path("meta") / "episodes"
+    files = sorted((root / episodes).glob("chunk-*/file-*.parquet"))
+    if len(files) <= 1:
+        fix_episode_file_indices(root)
+        return root
+    for entry in root.iterdir():
+        if entry.name in LEROBOT_ENTRIES:
+            shutil.copytree(entry, staged / entry.name, copy_function=_link, ignore=_skip_episodes(root))
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    for name in ("meta/episodes/chunk_index", "meta/episodes/file_index"):
+        if name in table.column_names:
+            field = table.schema.field(name)
+            table = table.set_column(table.column_names.index(name), field, pa.array([0] * table.num_rows, field.type))
+    target = staged / episodes / "chunk-000" / "file-000.parquet"
+    target.parent.mkdir(parents=True)
+    pq.write_table(table, target)
+    return staged
+
+
+def _skip_episodes(root: Path) -> Callable[[str, list[str]], list[str]]:
+    meta = str(root / "meta")
+    return lambda folder, names: ["episodes"] if folder == meta else []
 
 
 def fix_episode_file_indices(root: Path) -> int:
