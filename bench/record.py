@@ -1,6 +1,6 @@
 """Real-time factor of recording: simulated seconds recorded per wall second, one process.
 
-Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264] [--workers 1 2 [--pin-first]]
+Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264] [--workers 1 2 [--pin-first] [--unpinned]]
 Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON
 object with every task's figures. With ``--workers N [N ...]``: ``vtdata record --workers N`` end to end
 (start-up, simulation, encoding and the merge included) for each count on the same episodes, episodes per
@@ -71,10 +71,13 @@ def bench_task(task: str, episodes: int, codec: str) -> dict:
     }
 
 
-def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool = False) -> list[dict]:
+def bench_workers(
+    task: str, episodes: int, counts: list[int], pin_first: bool = False, unpinned: bool = False
+) -> list[dict]:
     """Wall time of the whole ``record`` call per worker count (the same episodes each time); with
     ``pin_first`` the first count runs pinned to one core (its encoder and renderer threads too), the
-    baseline that N workers on N cores are compared with."""
+    baseline that N workers on N cores are compared with; with ``unpinned`` each count > 1 runs again
+    with ``--no-pin-workers``."""
     import logging
 
     from vtdata.collect.record import RecordConfig, record
@@ -91,7 +94,8 @@ def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool =
     log.setLevel(logging.INFO)
     rows = []
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    for k, workers in enumerate(counts):
+    runs = [(n, pin) for n in counts for pin in ([True, False] if unpinned and n > 1 else [True])]
+    for k, (workers, pin_workers) in enumerate(runs):
         out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
         pinned = pin_first and k == 0 and bool(cores)
         if pinned:
@@ -99,14 +103,18 @@ def bench_workers(task: str, episodes: int, counts: list[int], pin_first: bool =
         splits.clear()
         start = time.perf_counter()
         try:
-            new = record(RecordConfig(task=task, episodes=episodes, out=out, workers=workers), progress=False)
+            new = record(
+                RecordConfig(task=task, episodes=episodes, out=out, workers=workers, pin_workers=pin_workers),
+                progress=False,
+            )
         finally:
             if pinned:
                 os.sched_setaffinity(0, set(cores))
         wall = time.perf_counter() - start
         shutil.rmtree(out.parent, ignore_errors=True)
         simulated = sum(r.length for r in new) / FPS  # [s]
-        rows.append({"workers": workers, "cores": 1 if pinned else len(cores), "episodes": len(new), "wall_s": round(wall, 1),
+        rows.append({"workers": workers, "pin_workers": pin_workers, "cores": 1 if pinned else len(cores),
+                     "episodes": len(new), "wall_s": round(wall, 1),
                      "episodes_per_hour": round(3600 * len(new) / wall, 1),
                      "real_time_factor": round(simulated / wall, 3)})  # fmt: skip
         if splits:  # seconds after the call: output opened, each worker ready and done; the merge's length
@@ -124,12 +132,14 @@ def main() -> None:
     parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
     parser.add_argument("--workers", type=int, nargs="+", help="worker counts to compare (vtdata record --workers)")
     parser.add_argument("--pin-first", action="store_true", help="run the first worker count pinned to one core")
+    parser.add_argument("--unpinned", action="store_true", help="also run each count > 1 with --no-pin-workers")
     args = parser.parse_args()
     tasks = names() if args.task == "all" else [args.task]
     if args.workers:
-        rows = bench_workers(tasks[0], args.episodes, args.workers, args.pin_first)
+        rows = bench_workers(tasks[0], args.episodes, args.workers, args.pin_first, args.unpinned)
         for row in rows:
-            print(f"{tasks[0]} --workers {row['workers']} on {row['cores']} core(s): {row['episodes']} episodes in {row['wall_s']} s, "
+            unpinned = "" if row["pin_workers"] or row["workers"] == 1 else " --no-pin-workers"
+            print(f"{tasks[0]} --workers {row['workers']}{unpinned} on {row['cores']} core(s): {row['episodes']} episodes in {row['wall_s']} s, "
                   f"{row['episodes_per_hour']} episodes/h, real-time factor {row['real_time_factor']:.2f}x, "
                   f"scaling {row['scaling']:.2f}x")  # fmt: skip
             if "split_s" in row:

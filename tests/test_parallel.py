@@ -20,6 +20,7 @@ from vtdata.collect.parallel import (
     settle_merge,
     shards_root,
     stage_episode_metadata,
+    worker_cores,
 )
 from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
 from vtdata.dataset import schema
@@ -163,6 +164,14 @@ def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):
     folders("", ".merging", ".shards")  # never swapped: the shards keep their episodes
     settle_merge(out)
     assert (out / "which").read_text() == "out" and shards_root(out).is_dir() and pending(out)
+
+
+def test_workers_are_pinned_one_per_core_only_when_there_are_enough_cores():
+    import os
+
+    cores = sorted(os.sched_getaffinity(0))
+    assert worker_cores(len(cores)) == cores and worker_cores(1) == cores[:1]
+    assert worker_cores(len(cores) + 1) == [None] * (len(cores) + 1)
 
 
 def test_worker_counts_are_checked():

@@ -346,13 +346,18 @@ def record_shard(
         env.close()
 
 
-def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue) -> None:
-    """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``."""
+def _worker(
+    shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig, events: mp.Queue, core: int | None = None
+) -> None:
+    """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``;
+    on ``core`` only, when given."""
 
     def ready(env: SimEnv, recorder: Recorder) -> list:  # simulation built, LeRobot imported: recording starts
         events.put(("ready", shard, ""))
         return jobs
 
+    if core is not None:  # before the renderer's and the encoder's threads start: they inherit it
+        os.sched_setaffinity(0, {core})
     try:
         with stop.catching():
             record_shard(
@@ -365,6 +370,13 @@ def _worker(shard: str, jobs: list, config: RecordConfig, env_config: EnvConfig,
         events.put(("error", shard, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
     else:
         events.put(("done", shard, ""))
+
+
+def worker_cores(workers: int) -> list[int | None]:
+    """The core each of ``workers`` workers is pinned to: one each, when there are as many cores as
+    workers that this process may use; else none (the OS spreads them)."""
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_setaffinity") else []
+    return list(cores[:workers]) if workers <= len(cores) else [None] * workers
 
 
 def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool = True) -> list[EpisodeRecord]:
@@ -381,10 +393,11 @@ def record_parallel(config: RecordConfig, env_config: EnvConfig, progress: bool 
     shard_config = dataclasses.replace(config, workers=1, exist="error")
     context = mp.get_context("spawn")  # a fresh interpreter per worker: no forked EGL or thread state
     events: mp.Queue = context.Queue()
+    cores = worker_cores(workers) if config.pin_workers else [None] * workers
     procs = [
         context.Process(
             target=_worker,
-            args=(str(root / f"shard-{k:03d}"), chunk, shard_config, env_config, events),
+            args=(str(root / f"shard-{k:03d}"), chunk, shard_config, env_config, events, cores[k]),
             name=f"vtdata-record-{k}",
         )
         for k, chunk in enumerate(chunks)
