@@ -3,7 +3,7 @@
 Usage: python bench/merge.py [--shards 2 8 16] [--per-shard 4] [--seconds 3]
 
 ``vtdata record --workers N`` ends by merging the workers' shards into OUT
-(:func:`vtdata.collect.parallel.merge_shards`: the sources staged with their episodes' metadata in one
+(:func:`vtdata.collect.merge.merge_shards`: the sources staged with their episodes' metadata in one
 file, LeRobot's ``aggregate_datasets``, the episode-file index
 fix, the raw logs carried over, then a check that LeRobot loads the result and the merged episodes'
 first and last frames decode). The bench records one shard of ``--per-shard`` push episodes (full sensor
@@ -28,7 +28,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from teleop.env import EnvConfig
-from vtdata.collect.parallel import merge_shards, open_output, record_shard, shards_root
+from vtdata.collect.merge import merge_shards, shards_root
+from vtdata.collect.parallel import open_output, record_shard
 from vtdata.collect.record import RecordConfig
 from vtdata.dataset.reader import VtDataset
 
@@ -48,11 +49,11 @@ def timed_steps() -> dict[str, float]:
     """Wrap each merge step of :data:`STEPS` with a wall-clock timer; returns the seconds, filled as they run."""
     import lerobot.datasets.aggregate as aggregate
 
-    from vtdata.collect import parallel
+    from vtdata.collect import merge
 
     seconds = dict.fromkeys(STEPS + INNER, 0.0)
     for name in STEPS + INNER:
-        module = parallel if name in STEPS and name != "aggregate_datasets" else aggregate
+        module = merge if name in STEPS and name != "aggregate_datasets" else aggregate
         inner = getattr(module, name)
 
         def wrapper(*args, _inner=inner, _name=name, **kwargs):

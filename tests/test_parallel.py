@@ -11,17 +11,16 @@ import numpy as np
 import pytest
 
 from teleop.env import EnvConfig, SimEnv
-from vtdata.collect.parallel import (
+from vtdata.collect.merge import (
     _boundaries,
     _check_merged,
-    _worker,
     fix_episode_file_indices,
     pending,
     settle_merge,
     shards_root,
     stage_episode_metadata,
-    worker_cores,
 )
+from vtdata.collect.parallel import _worker, worker_cores
 from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
 from vtdata.dataset import schema
 from vtdata.dataset.check import check_dataset
@@ -140,6 +139,18 @@ def test_a_source_is_staged_with_its_episodes_metadata_in_one_file_and_left_as_i
     video = next((one / "videos").rglob("*.mp4"))
     assert (staged / video.relative_to(one)).stat().st_ino == video.stat().st_ino  # linked, not copied
     assert stage_episode_metadata(pair[1], tmp_path / "again") == pair[1]  # merged: one file already
+
+
+def test_an_output_refused_while_the_workers_start_leaves_it_as_it_was(pair, tmp_path):
+    from vtdata.errors import SchemaMismatch
+
+    out = tmp_path / "other_task"
+    shutil.copytree(pair[1], out)
+    before = VtDataset(out).episodes()
+    # the workers are started before the output is opened; press_button's features are not push's
+    with pytest.raises(SchemaMismatch):
+        record(_config(out, 2, task="press_button", episodes=2, exist="resume"), progress=False)
+    assert VtDataset(out).episodes() == before and check_dataset(out) == [] and not pending(out)
 
 
 def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):

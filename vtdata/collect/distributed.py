@@ -23,7 +23,8 @@ from typing import Any
 from tqdm import tqdm
 
 from teleop.env import EnvConfig, SimEnv
-from vtdata.collect.parallel import merge_shards, open_output, record_shard, shards_root
+from vtdata.collect.merge import merge_shards, shards_root
+from vtdata.collect.parallel import open_output, record_shard
 from vtdata.collect.record import RecordConfig, record_jobs
 from vtdata.dataset.reader import EpisodeRecord, VtDataset
 from vtdata.dataset.recorder import Recorder

@@ -276,7 +276,8 @@ def record(
     env_config = env_config or EnvConfig()
     if env_config.proprio_rate and not config.raw_log:
         raise VtdataError("--proprio-rate only applies to raw logs; add --raw-log (or drop --proprio-rate)")
-    from vtdata.collect.parallel import finish_pending, record_parallel
+    from vtdata.collect.merge import finish_pending
+    from vtdata.collect.parallel import record_parallel
 
     finish_pending(config.out, config.exist)  # what an interrupted `--workers` recording left
     check_output(config.out, config.exist)
