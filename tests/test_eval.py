@@ -282,6 +282,11 @@ def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
     for row in result["per_seed"]:
         assert -1.0 <= row["spearman"] <= 1.0 and row["phase"] == "contact"
         assert row["latent_pick_m"] >= row["best_privileged_m"] > 0  # the latent's pick is at best the best
+    near = candidate_ranking(runs["data"], "push", [10000, 10001], population=6, horizon=2, near_goal=0.25)
+    for far_row, near_row in zip(result["per_seed"], near["per_seed"], strict=True):
+        # from the subgoal's own state with a quarter of the spread, the candidates end around the goal
+        assert near_row["median_privileged_m"] < far_row["median_privileged_m"]
+        assert near_row["latent_pick_m"] >= near_row["best_privileged_m"] >= 0
 
 
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):

@@ -26,6 +26,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         assert section in report
     ranking = json.loads((out / "reports" / "ranking.json").read_text())
     assert len(ranking["press_button"]["candidates"]["per_seed"]) == 1  # the oracle's candidates ranked, seed 10000
+    assert len(ranking["press_button"]["near_goal"]["per_seed"]) == 1  # and those around the subgoal
     assert "not measured" not in report
     plan = json.loads((out / "reports" / "plan.json").read_text())
     assert set(plan["models"]) == {"oracle", "vt", "v", "copy-last"}

@@ -86,13 +86,20 @@ def latent_ranking(root: Path, stride: int = 3) -> dict:
 
 
 def candidate_ranking(
-    root: Path, task: str, seeds: list[int], population: int = 36, horizon: int = 12, subgoal_every: float = 0.0
-) -> dict:
+    root: Path, task: str, seeds: list[int], population: int = 36, horizon: int = 12, subgoal_every: float = 0.0,
+    near_goal: float = 0.0,
+) -> dict:  # fmt: skip
     """Per trial seed (the paper protocol's start and first subgoal; with ``subgoal_every`` [s], the
     intermediate subgoal that soon, see :class:`~vtdata.eval.plan.PlanEvalConfig`), the rank correlation
     between the latent cost and the privileged distance of ``population`` candidates' end states, drawn
     from CEM's initial distribution and run in the true simulator (the oracle planner). Returns the mean
-    and the per-seed values."""
+    and the per-seed values.
+
+    With ``near_goal`` > 0 the candidates start at the subgoal's own state, with ``near_goal`` times CEM's
+    initial spread: their end states lie around the goal, where a planner's last calls decide, so the
+    ranking says how precise the cost is there (the first draws from the start end tens of cm away, and
+    rank well while the cost cannot tell a state 10 cm off from the goal). ``median_privileged_m`` says how
+    near the candidates ended."""
     import torch
 
     from teleop.env import SimEnv
@@ -115,17 +122,19 @@ def candidate_ranking(
     try:
         for seed in seeds:
             demo = setup_trial(env, latent_cfg, seed)
-            env.restore(demo.start.state)
             milestone = demo.subgoals[0]
+            env.restore(milestone.state if near_goal > 0 else demo.start.state)
             assert milestone.frame.scene is not None
             goal = Goal.of_frame(encoder.encode_scene(milestone.frame.scene), milestone.frame)
             obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
             g = torch.Generator().manual_seed(seed)
-            plans = (cem.init_std * torch.randn((population, horizon, 7), generator=g)).clamp(-cem.bound, cem.bound)
+            spread = cem.init_std * (near_goal if near_goal > 0 else 1.0)
+            plans = (spread * torch.randn((population, horizon, 7), generator=g)).clamp(-cem.bound, cem.bound)
             lat = oracle.batched_cost(obs, goal)(plans).numpy()
             priv = privileged.batched_cost(obs, goal)(plans).numpy()
             rows.append({"seed": seed, "phase": milestone.phase, "spearman": spearman(lat, priv),
-                         "best_privileged_m": float(priv.min()), "latent_pick_m": float(priv[int(np.argmin(lat))])})  # fmt: skip
+                         "best_privileged_m": float(priv.min()), "latent_pick_m": float(priv[int(np.argmin(lat))]),
+                         "median_privileged_m": float(np.median(priv))})  # fmt: skip
     finally:
         env.close()
         oracle.close()

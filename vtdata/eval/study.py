@@ -31,6 +31,7 @@ logger = logging.getLogger(__name__)
 HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
+NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
 
 
@@ -241,6 +242,9 @@ class Study:
             for task in self.cfg.tasks:
                 ranking[task]["candidates"] = candidate_ranking(
                     self.data(task), task, seeds, self.cfg.population, self.cfg.horizon
+                )
+                ranking[task]["near_goal"] = candidate_ranking(  # the cost's precision where plans end
+                    self.data(task), task, seeds, self.cfg.population, self.cfg.horizon, near_goal=NEAR_GOAL
                 )
         path.write_text(json.dumps(ranking, indent=2, default=float))
         return True

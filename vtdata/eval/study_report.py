@@ -44,11 +44,14 @@ def _ranking_table(ranking: dict) -> str:
             f"{r['spearman_objects_and_wrist']:.3f}",
             str(r["episodes_with_moving_objects"]),
             _candidates(r.get("candidates")),
+            _candidates(r.get("near_goal")),
+            _picks(r.get("near_goal")),
         ]
         for t, r in ranking.items()
     ]
     header = ["task", "Spearman(latent, objects)", "Spearman(latent, objects + wrist)", "episodes with moving objects",
-              "Spearman over the oracle's candidates (per seed)"]  # fmt: skip
+              "Spearman over the oracle's candidates (per seed)", "the same around the subgoal",
+              "around the subgoal: the latent's pick / the best [cm]"]  # fmt: skip
     return markdown_table(header, rows)
 
 
@@ -57,6 +60,12 @@ def _candidates(result: dict | None) -> str:
         return "not measured"
     seeds = ", ".join(f"{r['spearman']:.2f}" for r in result["per_seed"])
     return f"{result['spearman']:.2f} ({seeds})"
+
+
+def _picks(result: dict | None) -> str:
+    if not result:
+        return "not measured"
+    return ", ".join(f"{100 * r['latent_pick_m']:.1f} / {100 * r['best_privileged_m']:.1f}" for r in result["per_seed"])
 
 
 def _imagination_table(study: Study) -> str:
@@ -121,7 +130,9 @@ def write_study_report(study: Study) -> Path:
                  "where they end, averaged over episodes (1: the latent cost orders states exactly as the task does); "
                  "and over the states a planner scores: from each of the first trials' start, the oracle's first "
                  "CEM candidates run in the simulator, their latent cost ranked against their privileged distance "
-                 "to the first subgoal.",
+                 "to the first subgoal; and the same around that subgoal (the candidates start at its state, "
+                 "with a quarter of CEM's spread: how precise the cost is where plans end), with the privileged "
+                 "distance of the candidate the latent cost picks against the nearest one's.",
                  "", _ranking_table(ranking)]  # fmt: skip
     text += ["## Imagination against copy-last", "On validation episodes (context 1): L1 of the imagined vision latents, "
              "the copy-last baseline's, and how much shuffling the actions across samples moves the imagination "
