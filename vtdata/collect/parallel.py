@@ -105,8 +105,8 @@ def _worker(
 
 
 def worker_cores(workers: int) -> list[int | None]:
-    """The core each of ``workers`` workers is pinned to: one each, when there are as many cores as
-    workers that this process may use; else none (the OS spreads them)."""
+    """The core each of ``workers`` workers is pinned to: one each, when this process may use at least
+    that many cores; else none (the OS spreads them)."""
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_setaffinity") else []
     return list(cores[:workers]) if workers <= len(cores) else [None] * workers
 
