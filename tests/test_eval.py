@@ -277,12 +277,13 @@ def test_the_study_report_counts_the_trials_of_an_unfinished_evaluation(runs, tm
 def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
     from vtdata.eval.encoders import candidate_ranking
 
-    result = candidate_ranking(runs["data"], "push", [10000, 10001], population=6, horizon=2)
+    result = candidate_ranking(runs["data"], "push", [10000, 10001], population=6, horizon=2, near_goal=0.25)
     assert len(result["per_seed"]) == 2 and result["encoder"].startswith("conv_ae:scene:")
     for row in result["per_seed"]:
         assert -1.0 <= row["spearman"] <= 1.0 and row["phase"] == "contact"
         assert row["latent_pick_m"] >= row["best_privileged_m"] > 0  # the latent's pick is at best the best
-    near = candidate_ranking(runs["data"], "push", [10000, 10001], population=6, horizon=2, near_goal=0.25)
+    near = result["near_goal"]  # from the same demonstrations
+    assert near["spread"] == 0.25
     for far_row, near_row in zip(result["per_seed"], near["per_seed"], strict=True):
         # from the subgoal's own state with a quarter of the spread, the candidates end around the goal
         assert near_row["median_privileged_m"] < far_row["median_privileged_m"]

@@ -77,7 +77,9 @@ def test_an_interrupted_parallel_recording_is_merged_by_resume_without_a_duplica
         jobs = plan_jobs(config, recorder)
     env.close()
     events: queue.Queue = queue.Queue()
-    _worker(str(shards_root(out) / "shard-000"), jobs, config, EnvConfig(), events)  # type: ignore[arg-type]
+    inbox: queue.Queue = queue.Queue()
+    inbox.put(jobs)
+    _worker(str(shards_root(out) / "shard-000"), inbox, config, EnvConfig(), events)  # type: ignore[arg-type]
     assert [events.get_nowait()[0] for _ in range(3)] == ["ready", "saved", "done"] and pending(out)
     with pytest.raises(VtdataError, match="--resume to merge them"):
         record(_config(out, 2, episodes=1), progress=False)

@@ -116,7 +116,9 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
     if not sources:
         shutil.rmtree(shards_root(out), ignore_errors=True)
         return 0
-    own = is_dataset(out) and VtDataset(out).total_episodes > 0
+    before = VtDataset(out).total_episodes if is_dataset(out) else 0  # out's own episodes
+    own = before > 0
+    counts = [VtDataset(s).total_episodes for s in sources]
     roots = ([out] if own else []) + sources
     merging = _merging(out)
     shutil.rmtree(merging, ignore_errors=True)
@@ -139,8 +141,6 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
     shutil.rmtree(staging, ignore_errors=True)
     fix_episode_file_indices(merging)
     _carry_files(out if own else None, sources, merging)
-    counts = [VtDataset(s).total_episodes for s in sources]
-    before = VtDataset(out).total_episodes if own else 0
     merged = sum(counts)
     problems = _check_merged(merging, before + merged, range(before, before + merged), _boundaries(before, counts))
     if problems:
@@ -156,10 +156,11 @@ def merge_shards(out: Path, clean: frozenset[str] = frozenset()) -> int:
 
 def stage_episode_metadata(root: Path, staged: Path) -> Path:
     """``root`` as LeRobot reads it, with its episodes' metadata in one file: ``root`` itself when it is
-    already, else a copy in ``staged`` (data, videos and the other metadata hard-linked; ``root`` is
-    not changed). ``vtdata record`` writes one metadata file per episode, so that a kill loses nothing;
-    LeRobot's aggregation appends each of them to its growing destination file, re-reading and
-    rewriting it every time."""
+    already (that file's episode-file indices fixed in place, :func:`fix_episode_file_indices`), else a
+    copy in ``staged`` (data, videos and the other metadata hard-linked; ``root`` is not changed).
+    ``vtdata record`` writes one metadata file per episode, so that a kill loses nothing; LeRobot's
+    aggregation appends each of them to its growing destination file, re-reading and rewriting it every
+    time."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 

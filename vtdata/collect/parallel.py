@@ -68,17 +68,15 @@ def record_shard(
 
 
 def _worker(
-    shard: str, jobs: list | mp.Queue, config: RecordConfig, env_config: EnvConfig, events: mp.Queue,
+    shard: str, jobs: mp.Queue, config: RecordConfig, env_config: EnvConfig, events: mp.Queue,
     core: int | None = None,
 ) -> None:  # fmt: skip
-    """One worker process: record ``jobs`` into ``shard``, reporting each saved episode to ``events``;
-    on ``core`` only, when given. ``jobs`` may be a queue that gives them once the worker is ready (its
-    start-up overlaps the parent's opening of the output); ``None`` from it: record nothing."""
+    """One worker process: record into ``shard`` the jobs that ``jobs`` gives once the worker is ready
+    (its start-up overlaps the parent's opening of the output; ``None``: record nothing), reporting each
+    saved episode to ``events``; on ``core`` only, when given."""
 
     def ready(env: SimEnv, recorder: Recorder) -> list:  # simulation built, LeRobot imported: recording starts
         events.put(("ready", shard, ""))
-        if isinstance(jobs, list):
-            return jobs
         parent = mp.parent_process()
         while True:
             try:
@@ -92,7 +90,7 @@ def _worker(
     try:
         with stop.catching():
             record_shard(
-                Path(shard), jobs if isinstance(jobs, list) else [], config, env_config,
+                Path(shard), [], config, env_config,
                 saved=lambda r: events.put(("saved", r.mode, r.success)),
                 before=ready,
             )  # fmt: skip

@@ -15,6 +15,7 @@ ranked against its privileged distance to the trial's first subgoal.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,11 +96,12 @@ def candidate_ranking(
     from CEM's initial distribution and run in the true simulator (the oracle planner). Returns the mean
     and the per-seed values.
 
-    With ``near_goal`` > 0 the candidates start at the subgoal's own state, with ``near_goal`` times CEM's
-    initial spread: their end states lie around the goal, where a planner's last calls decide, so the
-    ranking says how precise the cost is there (the first draws from the start end tens of cm away, and
-    rank well while the cost cannot tell a state 10 cm off from the goal). ``median_privileged_m`` says how
-    near the candidates ended."""
+    With ``near_goal`` > 0 the result also holds ``near_goal``: the same ranking, from the same
+    demonstrations, of candidates that start at the subgoal's own state with ``near_goal`` times CEM's
+    initial spread. Their end states lie around the goal, where a planner's last calls decide, so it says
+    how precise the cost is there (the first draws from the start end tens of cm away, and rank well
+    while the cost cannot tell a state 10 cm off from the goal). ``median_privileged_m`` says how near the
+    candidates ended."""
     import torch
 
     from teleop.env import SimEnv
@@ -119,26 +121,41 @@ def candidate_ranking(
     encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)})
     env = SimEnv(task, ds.env_config(render_tactile=False))
     rows: list[dict] = []
+    near_rows: list[dict] = []
+
+    def ranked(state: Any, goal: Goal, spread: float, seed: int, phase: str) -> dict:
+        """The latent cost of ``population`` candidates from ``state``, ranked against their privileged one."""
+        env.restore(state)
+        obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
+        g = torch.Generator().manual_seed(seed)
+        plans = (spread * torch.randn((population, horizon, 7), generator=g)).clamp(-cem.bound, cem.bound)
+        lat = oracle.batched_cost(obs, goal)(plans).numpy()
+        priv = privileged.batched_cost(obs, goal)(plans).numpy()
+        return {"seed": seed, "phase": phase, "spearman": spearman(lat, priv),
+                "best_privileged_m": float(priv.min()), "latent_pick_m": float(priv[int(np.argmin(lat))]),
+                "median_privileged_m": float(np.median(priv))}  # fmt: skip
+
     try:
         for seed in seeds:
             demo = setup_trial(env, latent_cfg, seed)
             milestone = demo.subgoals[0]
-            env.restore(milestone.state if near_goal > 0 else demo.start.state)
             assert milestone.frame.scene is not None
             goal = Goal.of_frame(encoder.encode_scene(milestone.frame.scene), milestone.frame)
-            obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
-            g = torch.Generator().manual_seed(seed)
-            spread = cem.init_std * (near_goal if near_goal > 0 else 1.0)
-            plans = (spread * torch.randn((population, horizon, 7), generator=g)).clamp(-cem.bound, cem.bound)
-            lat = oracle.batched_cost(obs, goal)(plans).numpy()
-            priv = privileged.batched_cost(obs, goal)(plans).numpy()
-            rows.append({"seed": seed, "phase": milestone.phase, "spearman": spearman(lat, priv),
-                         "best_privileged_m": float(priv.min()), "latent_pick_m": float(priv[int(np.argmin(lat))]),
-                         "median_privileged_m": float(np.median(priv))})  # fmt: skip
+            rows.append(ranked(demo.start.state, goal, cem.init_std, seed, milestone.phase))
+            if near_goal > 0:
+                near_rows.append(ranked(milestone.state, goal, near_goal * cem.init_std, seed, milestone.phase))
     finally:
         env.close()
         oracle.close()
         privileged.close()
+    result = _summary(root, rows)
+    if near_goal > 0:
+        result["near_goal"] = {"spread": near_goal, **_summary(root, near_rows)}
+    return result
+
+
+def _summary(root: Path, rows: list[dict]) -> dict:
+    """The encoder, the mean Spearman over the seeds where it is defined, and the per-seed rows."""
     values = [r["spearman"] for r in rows if np.isfinite(r["spearman"])]
     return {"encoder": cache_info(root)["identities"]["scene"], "spearman": float(np.mean(values)) if values else float("nan"),
             "per_seed": rows}  # fmt: skip

@@ -240,12 +240,11 @@ class Study:
         seeds = list(range(10000, 10000 + self.cfg.ranking_seeds))  # none: not measured
         if seeds:
             for task in self.cfg.tasks:
-                ranking[task]["candidates"] = candidate_ranking(
-                    self.data(task), task, seeds, self.cfg.population, self.cfg.horizon
-                )
-                ranking[task]["near_goal"] = candidate_ranking(  # the cost's precision where plans end
+                candidates = candidate_ranking(
                     self.data(task), task, seeds, self.cfg.population, self.cfg.horizon, near_goal=NEAR_GOAL
                 )
+                ranking[task]["near_goal"] = candidates.pop("near_goal")  # the cost's precision where plans end
+                ranking[task]["candidates"] = candidates
         path.write_text(json.dumps(ranking, indent=2, default=float))
         return True
 
