@@ -143,6 +143,49 @@ def test_with_groups_every_batch_compares_the_states_of_one_task_only(monkeypatc
         train_autoencoder(ae, frames, 1, states=tagged, groups=groups[:59])
 
 
+def test_neighbour_batches_hold_each_frame_with_its_nearest_states_within_its_task(monkeypatch):
+    """With neighbours, a batch is anchors plus frames from each anchor's nearest states (so the metric loss
+    sees few-cm pairs, which random batches almost never hold), and still one task per batch."""
+    from vtwm.encoders.conv_ae import NEIGHBOUR_POOL, nearest_states
+
+    frames, states = _arm_and_object(1000, h=8, w=8)
+    groups = np.repeat([0, 1], [400, 600])
+    ae = ConvAutoencoder(ConvAEConfig(input_hw=(24, 32), latent_dim=4, levels=3), "scene")
+    seen: list[torch.Tensor] = []
+    losses = ae.losses
+
+    def spy(frames, weights, batch_states, metric_loss):
+        seen.append(batch_states.clone())
+        return losses(frames, weights, batch_states, metric_loss)
+
+    monkeypatch.setattr(ae, "losses", spy)
+    tagged = np.concatenate([groups[:, None] * 10.0, states], axis=1).astype(np.float32)  # tasks 10 apart
+    train_autoencoder(ae, frames, 30, batch_size=16, states=tagged, groups=groups, neighbours=3)
+    pool = torch.cdist(torch.from_numpy(tagged), torch.from_numpy(tagged), compute_mode="donot_use_mm_for_euclid_dist")
+    radius = pool.sort(dim=1).values[:, NEIGHBOUR_POOL]  # each frame's NEIGHBOUR_POOL-th nearest other state
+    for batch in seen:
+        assert len(batch) == 16 and len(set(batch[:, 0].tolist())) == 1  # 4 anchors x (1 + 3), one task
+        for a in range(4):
+            anchor = int((torch.from_numpy(tagged) - batch[a]).abs().sum(dim=1).argmin())  # exact: its own row
+            d = torch.cdist(batch[a : a + 1], batch[4 + 3 * a : 7 + 3 * a])
+            assert (d <= radius[anchor] + 1e-6).all()  # its neighbours
+
+    def near_pairs(batch: torch.Tensor) -> int:  # pairs closer than a typical pool radius
+        return int((torch.pdist(batch) < radius.median()).sum())
+
+    near = [near_pairs(b) for b in seen]
+    seen.clear()
+    train_autoencoder(ae, frames, 30, batch_size=16, states=tagged, groups=groups)
+    assert np.mean(near) >= 12 > 2 * np.mean([near_pairs(b) for b in seen])  # random batches: few
+    # a group of one frame repeats itself; each frame's pool is within its group
+    idx = nearest_states(torch.from_numpy(tagged), [torch.arange(0, 1), torch.arange(1, 1000)])
+    assert (idx[0] == 0).all() and (idx[1:] >= 1).all()
+    with pytest.raises(VtwmError, match="only with states"):
+        train_autoencoder(ae, frames, 1, neighbours=3)
+    with pytest.raises(VtwmError, match="cannot hold a frame and its 3 neighbours"):
+        train_autoencoder(ae, frames, 1, batch_size=3, states=tagged, neighbours=3)
+
+
 def test_bad_settings_and_missing_weights_are_clear(tmp_path):
     with pytest.raises(VtwmError, match="divisible by 2\\*\\*levels = 16"):
         ConvAEConfig(input_hw=(50, 64))
@@ -155,6 +198,8 @@ def test_bad_settings_and_missing_weights_are_clear(tmp_path):
         StudyConfig(scene_hw=(50, 70))
     with pytest.raises(VtdataError, match="--tactile-hw takes a height and a width > 0"):
         EncoderTrainConfig([tmp_path], tactile_hw=(0, 64))
+    with pytest.raises(VtdataError, match="only with --objective metric; got 3 with --objective objects"):
+        EncoderTrainConfig([tmp_path], objective="objects", metric_neighbours=3)
     with pytest.raises(WeightsNotFound, match="vtdata train-encoder"):
         ConvAutoencoder.load(tmp_path / "nope.pt")
 

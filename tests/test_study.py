@@ -65,3 +65,33 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
         StudyConfig(subgoal_every=-1.0)
+
+
+def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
+    """A stage cut short (a session's end kills the study) keeps the time it ran, a resumed one adds up, a skipped one counts nothing."""
+    import time
+
+    import vtdata.eval.study as study_mod
+    from vtdata.eval.study import Study, StudyConfig
+
+    monkeypatch.setattr(study_mod, "CLOCK_EVERY", 0.05)
+    study = Study(StudyConfig(out=tmp_path), progress=False)
+    seen = {}
+
+    def long_stage() -> bool:
+        time.sleep(0.3)
+        seen.update(json.loads(study.timings_path.read_text()))  # while it runs
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study, "stage_record", long_stage, raising=False)
+    monkeypatch.setattr(study, "stage_encoders", lambda: False, raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        study.run(("record",))
+    assert 0.1 < seen["record"] <= 0.3
+    first = json.loads(study.timings_path.read_text())["record"]
+    assert first >= 0.3  # the interrupted stage's whole time
+    with pytest.raises(KeyboardInterrupt):
+        study.run(("encoders", "record"))
+    timings = json.loads(study.timings_path.read_text())
+    assert timings["record"] >= first + 0.3  # resumed: added
+    assert "encoders" not in timings  # skipped: nothing counted

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import logging
 import shutil
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,7 @@ HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: t
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
+CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
 
 
@@ -172,16 +174,16 @@ class Study:
         """Run ``stages`` in order (skipping what is done); returns the report's path."""
         self.out.mkdir(parents=True, exist_ok=True)
         for stage in stages:
-            t0 = time.perf_counter()
-            did = getattr(self, f"stage_{stage}")()
-            if did:
-                self._time(stage, time.perf_counter() - t0)
+            with _StageClock(self, stage) as clock:
+                clock.did = bool(getattr(self, f"stage_{stage}")())
         return self.reports / f"report{self.options}.md"
 
     def _time(self, stage: str, seconds: float) -> None:
         timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
         timings[stage] = timings.get(stage, 0.0) + seconds
-        self.timings_path.write_text(json.dumps(timings, indent=2))
+        tmp = self.timings_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(timings, indent=2))
+        tmp.replace(self.timings_path)  # a kill mid-write leaves the last total
 
     def _record(self, task: str, episodes: int) -> bool:
         from vtdata.collect.record import RecordConfig, record
@@ -337,3 +339,39 @@ class Study:
 
         write_study_report(self)
         return True
+
+
+class _StageClock:
+    """Adds a stage's wall time to ``stages.json`` every ``every`` seconds while it runs, so a stage cut
+    short (the study killed, e.g. at the end of a session) still counts the time it ran, and a stage
+    resumed across sessions adds up; at the end the rest is added, when the stage did any work (a skipped
+    stage counts nothing)."""
+
+    def __init__(self, study: Study, stage: str, every: float | None = None) -> None:
+        self.study, self.stage = study, stage
+        self.every = CLOCK_EVERY if every is None else every  # [s]
+        self.did, self.flushed = False, False
+        self.last = time.perf_counter()
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._tick, name=f"study-clock-{stage}", daemon=True)
+
+    def __enter__(self) -> _StageClock:
+        self.thread.start()
+        return self
+
+    def _flush(self) -> None:
+        with self.lock:
+            now = time.perf_counter()
+            self.study._time(self.stage, now - self.last)
+            self.last, self.flushed = now, True
+
+    def _tick(self) -> None:
+        while not self.stop.wait(self.every):
+            self._flush()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join()
+        if self.did or self.flushed or exc[0] is not None:
+            self._flush()

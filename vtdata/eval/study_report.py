@@ -116,7 +116,9 @@ def write_study_report(study: Study) -> Path:
         "# The CPU-scale planning study",
         "",
         f"Command: `{command}`; machine: {os.cpu_count()} cores ({cpu}), "
-        f"{platform.system()}; stage times [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in timings.items()) + ".",
+        f"{platform.system()}; wall time per stage [s], summed over the runs that resumed it: "
+        + ", ".join(f"{k} {v:.0f}" for k, v in timings.items())
+        + f" (total {sum(timings.values()) / 3600:.1f} h).",
         "",
         "Settings: " + ", ".join(f"{k}={v}" for k, v in vars(cfg).items() if k != "out") + ".",
         "",

@@ -48,6 +48,9 @@ class EncoderTrainConfig:
         metric_loss: linear (distances scaled to a mean of 1 compared: far pairs dominate) or log (their
             logarithms compared: near pairs count as much) or rank (linear, and which of two frames is
             nearer a third ordered as their states are: how CEM ranks candidates against a goal).
+        metric_neighbours: With objective metric, build each batch of frames and this many of each one's
+            nearest recorded states (0: random frames, nearly all pairs tens of cm apart), so the loss
+            sees the few-cm pairs a planner's last CEM iterations choose between.
         candidates: Also train the scene encoder on the states a planner's candidates reach: from every
             candidate_stride-th recorded frame, this many random plans drawn as CEM draws them run in
             the simulator, their end frames (and, for objectives objects and metric, their object and
@@ -67,6 +70,7 @@ class EncoderTrainConfig:
     object_weight: float = 20.0
     metric_weight: float = 1.0
     metric_loss: str = field(default="linear", metadata={"choices": METRIC_LOSSES})
+    metric_neighbours: int = 0
     candidates: int = 0
     candidate_stride: int = 30
     candidate_spreads: tuple[float, ...] = (1.0,)
@@ -82,6 +86,11 @@ class EncoderTrainConfig:
             raise VtdataError(f"Unknown --metric-loss {self.metric_loss!r}. Valid: {', '.join(METRIC_LOSSES)}")
         if not self.datasets:
             raise VtdataError("train-encoder needs at least one dataset")
+        if self.metric_neighbours < 0 or (self.metric_neighbours and self.objective != "metric"):
+            raise VtdataError(
+                f"--metric-neighbours must be >= 0, and > 0 only with --objective metric; got {self.metric_neighbours}"
+                f" with --objective {self.objective}"
+            )
         self.candidate_spreads = tuple(float(v) for v in self.candidate_spreads)
         if not self.candidate_spreads or not all(v > 0 for v in self.candidate_spreads):
             raise VtdataError(f"--candidate-spreads must be numbers > 0, got {list(self.candidate_spreads)}")
@@ -161,6 +170,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         history = train_autoencoder(
             ae, np.stack(frames), config.steps, seed=config.seed, weights=weight, states=state,
             metric_weight=config.metric_weight, metric_loss=config.metric_loss, groups=group,
+            neighbours=config.metric_neighbours if state is not None else 0,
         )  # fmt: skip
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
         paths[name] = [ds.encoder_path(name) for ds in datasets]

@@ -29,6 +29,7 @@ METRIC_LOSSES = ("linear", "log", "rank")
 RANK_MIN_GAP = 0.01  # [state units, m]: triplets whose two distances differ by less are not ranked
 RANK_TEMPERATURE = 0.05  # of the mean latent distance: the logistic ranking loss's scale
 LOG_MIN_DISTANCE = 2e-3  # [state units, m]: closer pairs are left out of the log loss
+NEIGHBOUR_POOL = 16  # with ``neighbours``: a batch's neighbours of a frame come from its this many nearest states
 
 
 @dataclass
@@ -229,6 +230,7 @@ def train_autoencoder(
     metric_weight: float = 1.0,
     metric_loss: str = "linear",
     groups: np.ndarray | None = None,
+    neighbours: int = 0,
 ) -> list[float]:
     """Fit ``model`` to ``frames`` ``(N, H, W, 3)`` uint8, optionally with per-pixel loss ``weights``
     ``(N, h, w)`` at the model's input size, and with ``states`` ``(N, K)`` the
@@ -236,9 +238,18 @@ def train_autoencoder(
 
     ``groups`` ``(N,)`` (ints: the task of each frame) draws each batch from one group, chosen in
     proportion to its size, so the distance-matching loss only compares states of one task (whose
-    vectors may mean different things, zero-padded to one width)."""
+    vectors may mean different things, zero-padded to one width).
+
+    ``neighbours`` > 0 (with ``states``) builds each batch of ``batch_size // (neighbours + 1)`` random
+    frames, each with ``neighbours`` frames drawn from its ``NEIGHBOUR_POOL`` nearest states (in its group).
+    Random batches hold almost only far pairs (tens of cm apart), so the distance-matching loss barely
+    sees the few-cm differences a planner's last CEM iterations choose between; these batches do."""
     if len(frames) == 0:
         raise VtwmError("no frames to train the autoencoder on")
+    if neighbours < 0 or (neighbours and states is None):
+        raise VtwmError(f"neighbours must be >= 0, and > 0 only with states; got {neighbours}")
+    if neighbours and batch_size < neighbours + 1:
+        raise VtwmError(f"batch_size {batch_size} cannot hold a frame and its {neighbours} neighbours")
     if groups is not None and len(groups) != len(frames):
         raise VtwmError(f"{len(groups)} groups for {len(frames)} frames")
     g = torch.Generator().manual_seed(seed)
@@ -249,15 +260,22 @@ def train_autoencoder(
         raise VtwmError(f"{len(state_vec)} states for {len(data)} frames")
     members = [torch.from_numpy(np.flatnonzero(groups == k)) for k in np.unique(groups)] if groups is not None else []
     share = torch.tensor([len(m) for m in members], dtype=torch.float64)
+    near = (
+        nearest_states(state_vec, members or [torch.arange(len(data))])
+        if neighbours and state_vec is not None
+        else None
+    )
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
     model.train()
     history = []
     for step in tqdm(range(steps), desc=f"train-encoder {model.name}", leave=False):
-        if members:
-            pool = members[int(torch.multinomial(share, 1, generator=g))]
-            idx = pool[torch.randint(len(pool), (min(batch_size, len(pool)),), generator=g)]
+        pool = members[int(torch.multinomial(share, 1, generator=g))] if members else torch.arange(len(data))
+        if near is not None:
+            anchors = pool[torch.randint(len(pool), (batch_size // (neighbours + 1),), generator=g)]  # (A,)
+            pick = torch.rand((len(anchors), near.shape[1]), generator=g).argsort(dim=1)[:, :neighbours]
+            idx = torch.cat([anchors, near[anchors].gather(1, pick).flatten()])  # (A (1 + neighbours),)
         else:
-            idx = torch.randint(len(data), (min(batch_size, len(data)),), generator=g)
+            idx = pool[torch.randint(len(pool), (min(batch_size, len(pool)),), generator=g)]
         for group in opt.param_groups:  # cosine decay to 5 %
             group["lr"] = lr * (0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * step / steps)))
         batch_states = state_vec[idx] if state_vec is not None and len(idx) > 2 else None
@@ -272,3 +290,18 @@ def train_autoencoder(
         history.append(float(loss.detach()))
     model.eval()
     return history
+
+
+def nearest_states(states: torch.Tensor, members: list[torch.Tensor], pool: int = NEIGHBOUR_POOL) -> torch.Tensor:
+    """``(N, pool)``: each frame's nearest other states (L2), indices into ``states`` ``(N, K)``, searched
+    within its group (``members``: the indices of each group); a group of fewer frames repeats its own."""
+    out = torch.zeros((len(states), pool), dtype=torch.long)
+    for idx in members:
+        x = states[idx]  # (n, K)
+        k = min(pool, len(idx) - 1)
+        for i in range(0, len(idx), 1024):
+            d = torch.cdist(x[i : i + 1024], x, compute_mode="donot_use_mm_for_euclid_dist")  # (b, n), exact
+            d[torch.arange(len(d)), torch.arange(i, i + len(d))] = float("inf")  # not itself
+            order = d.topk(max(k, 1), largest=False).indices if k > 0 else torch.arange(i, i + len(d))[:, None]
+            out[idx[i : i + len(d)]] = idx[order[:, torch.arange(pool) % order.shape[1]]]
+    return out
