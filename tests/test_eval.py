@@ -398,7 +398,7 @@ def test_a_multi_task_plan_report_has_a_row_per_task_and_model():
     md = plan_markdown(report)
     assert "| wipe_cloth | v | world model, vision only | 1/4 |" in md and md.count("\n| ") == 5  # header + 4 rows
     labels, values, *_ = plan_plot(report)
-    assert labels == ["push/vt", "push/v", "wipe_c/vt", "wipe_c/v"] and values == [0.25, 0.0, 0.5, 0.25]
+    assert labels == ["push/vt", "push/v", "wipe_cloth/vt", "wipe_cloth/v"] and values == [0.25, 0.0, 0.5, 0.25]
     assert plan_plot(reports["push"])[0] == ["vt", "v"]  # one task: bars named by model only
 
 

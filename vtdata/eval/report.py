@@ -47,7 +47,8 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 def bar_plot(
     path: Path, labels: list[str], values: list[float], intervals: list[tuple[float, float]], title: str, top: float
 ) -> None:
-    """A bar per label with its interval as a whisker, drawn with OpenCV (no plotting dependency)."""
+    """A bar per label with its interval as a whisker, drawn with OpenCV (no plotting dependency). A label
+    ``group/name`` is written on two lines, and bars of one name share a colour (a planner across tasks)."""
     import cv2
 
     width, height, margin = max(320, 110 * len(labels) + 80), 300, 50
@@ -63,16 +64,20 @@ def bar_plot(
     for frac in (0.0, 0.5, 1.0):
         cv2.putText(img, f"{top * frac:.2g}", (4, y(top * frac) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1)
     colours = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148)]
+    names = list(dict.fromkeys(label.split("/")[-1] for label in labels))  # in order of appearance
     for i, (label, value, (lo, hi)) in enumerate(zip(labels, values, intervals, strict=True)):
         if not all(math.isfinite(v) for v in (value, lo, hi)):  # no samples: an empty slot
             value = lo = hi = 0.0
         x0 = margin + 20 + i * 110
-        cv2.rectangle(img, (x0, y(value)), (x0 + 70, height - margin), colours[i % len(colours)], -1)
+        colour = colours[names.index(label.split("/")[-1]) % len(colours)]
+        cv2.rectangle(img, (x0, y(value)), (x0 + 70, height - margin), colour, -1)
         cx = x0 + 35
         cv2.line(img, (cx, y(lo)), (cx, y(hi)), (0, 0, 0), 2)
         for v in (lo, hi):
             cv2.line(img, (cx - 8, y(v)), (cx + 8, y(v)), (0, 0, 0), 2)
-        cv2.putText(img, label[:14], (x0, height - margin + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+        for row, text in enumerate(label.split("/")[-2:]):
+            at = (x0, height - margin + 16 + 14 * row)
+            cv2.putText(img, text[:16], at, cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1)
         cv2.putText(img, f"{value:.2f}", (x0 + 10, y(value) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
     cv2.putText(img, title[:60], (margin, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
     cv2.imwrite(str(path), img[..., ::-1])
@@ -175,7 +180,7 @@ def plan_plot(report: dict) -> tuple:
     labels, values, intervals = [], [], []
     for task, one in per_task.items():
         for name, r in one["models"].items():
-            labels.append(f"{task[:6]}/{name}" if several else name)
+            labels.append(f"{task}/{name}" if several else name)
             values.append(r["success_rate"])
             intervals.append(tuple(r["ci95"]))
     return labels, values, intervals, f"{', '.join(per_task)}: success rate", 1.0
