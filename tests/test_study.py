@@ -95,3 +95,12 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
     timings = json.loads(study.timings_path.read_text())
     assert timings["record"] >= first + 0.3  # resumed: added
     assert "encoders" not in timings  # skipped: nothing counted
+    # a run of other planning options in the same folder keeps its own planning times, and shares the rest
+    other = Study(StudyConfig(out=tmp_path, hand_init="goal"), progress=False)
+    monkeypatch.setattr(other, "stage_plan", lambda: time.sleep(0.1) or True, raising=False)
+    monkeypatch.setattr(other, "stage_record", lambda: time.sleep(0.1) or True, raising=False)
+    other.run(("record", "plan"))
+    saved = json.loads(study.timings_path.read_text())
+    assert set(saved) == {"record", "plan-hand-goal"}
+    assert set(other.timings()) == {"record", "plan"} and "plan" not in study.timings()
+    assert other.timings()["record"] == study.timings()["record"] >= timings["record"] + 0.1

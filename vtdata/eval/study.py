@@ -32,6 +32,7 @@ logger = logging.getLogger(__name__)
 HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
+OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
@@ -174,9 +175,20 @@ class Study:
         """Run ``stages`` in order (skipping what is done); returns the report's path."""
         self.out.mkdir(parents=True, exist_ok=True)
         for stage in stages:
-            with _StageClock(self, stage) as clock:
+            with _StageClock(self, self.timing_key(stage)) as clock:
                 clock.did = bool(getattr(self, f"stage_{stage}")())
         return self.reports / f"report{self.options}.md"
+
+    def timing_key(self, stage: str) -> str:
+        """The stage's name in ``stages.json``: the stages that plan (and the report) carry the planning
+        options (``plan-hand-goal-constant``), so runs of other options in the same folder keep their own
+        times; the stages they share (record ... rollouts) count once."""
+        return f"{stage}{self.options}" if stage in OPTION_STAGES else stage
+
+    def timings(self) -> dict[str, float]:
+        """This study's stage times [s] (its options' own planning stages), by stage name."""
+        saved = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
+        return {s: saved[self.timing_key(s)] for s in STAGES if self.timing_key(s) in saved}
 
     def _time(self, stage: str, seconds: float) -> None:
         timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}

@@ -109,7 +109,7 @@ def write_study_report(study: Study) -> Path:
     cfg = study.cfg
     out = study.reports
     out.mkdir(parents=True, exist_ok=True)
-    timings = _load(study.timings_path) or {}
+    timings = study.timings()
     cpu = platform.processor() or platform.machine()
     command = " ".join(["vtdata study --out", str(cfg.out), *changed_flags(cfg, skip=("out",))])
     text = [
