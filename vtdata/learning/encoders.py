@@ -48,9 +48,10 @@ class EncoderTrainConfig:
         metric_loss: linear (distances scaled to a mean of 1 compared: far pairs dominate) or log (their
             logarithms compared: near pairs count as much) or rank (linear, and which of two frames is
             nearer a third ordered as their states are: how CEM ranks candidates against a goal).
-        metric_neighbours: With objective metric, build each batch of frames and this many of each one's
-            nearest recorded states (0: random frames, nearly all pairs tens of cm apart), so the loss
-            sees the few-cm pairs a planner's last CEM iterations choose between.
+        metric_neighbours: With objective metric, build each batch of random frames and this many of
+            each one's nearest states (recorded or candidate, within its task; 0: random frames only,
+            nearly all pairs tens of cm apart), so the loss sees the few-cm pairs a planner's last CEM
+            iterations choose between.
         candidates: Also train the scene encoder on the states a planner's candidates reach: from every
             candidate_stride-th recorded frame, this many random plans drawn as CEM draws them run in
             the simulator, their end frames (and, for objectives objects and metric, their object and
