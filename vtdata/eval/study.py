@@ -187,11 +187,14 @@ class Study:
 
     def timings(self) -> dict[str, float]:
         """This study's stage times [s] (its options' own planning stages), by stage name."""
-        saved = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
+        saved = self._saved_timings()
         return {s: saved[self.timing_key(s)] for s in STAGES if self.timing_key(s) in saved}
 
+    def _saved_timings(self) -> dict[str, float]:
+        return json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
+
     def _time(self, stage: str, seconds: float) -> None:
-        timings = json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
+        timings = self._saved_timings()
         timings[stage] = timings.get(stage, 0.0) + seconds
         tmp = self.timings_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(timings, indent=2))
@@ -364,7 +367,6 @@ class _StageClock:
         self.every = CLOCK_EVERY if every is None else every  # [s]
         self.did, self.flushed = False, False
         self.last = time.perf_counter()
-        self.lock = threading.Lock()
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._tick, name=f"study-clock-{stage}", daemon=True)
 
@@ -372,11 +374,10 @@ class _StageClock:
         self.thread.start()
         return self
 
-    def _flush(self) -> None:
-        with self.lock:
-            now = time.perf_counter()
-            self.study._time(self.stage, now - self.last)
-            self.last, self.flushed = now, True
+    def _flush(self) -> None:  # from the ticking thread, then once more after it has stopped
+        now = time.perf_counter()
+        self.study._time(self.stage, now - self.last)
+        self.last, self.flushed = now, True
 
     def _tick(self) -> None:
         while not self.stop.wait(self.every):

@@ -260,16 +260,13 @@ def train_autoencoder(
         raise VtwmError(f"{len(state_vec)} states for {len(data)} frames")
     members = [torch.from_numpy(np.flatnonzero(groups == k)) for k in np.unique(groups)] if groups is not None else []
     share = torch.tensor([len(m) for m in members], dtype=torch.float64)
-    near = (
-        nearest_states(state_vec, members or [torch.arange(len(data))])
-        if neighbours and state_vec is not None
-        else None
-    )
+    everything = torch.arange(len(data))
+    near = nearest_states(state_vec, members or [everything]) if neighbours and state_vec is not None else None
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=0.0)
     model.train()
     history = []
     for step in tqdm(range(steps), desc=f"train-encoder {model.name}", leave=False):
-        pool = members[int(torch.multinomial(share, 1, generator=g))] if members else torch.arange(len(data))
+        pool = members[int(torch.multinomial(share, 1, generator=g))] if members else everything
         if near is not None:
             anchors = pool[torch.randint(len(pool), (batch_size // (neighbours + 1),), generator=g)]  # (A,)
             pick = torch.rand((len(anchors), near.shape[1]), generator=g).argsort(dim=1)[:, :neighbours]
@@ -302,6 +299,6 @@ def nearest_states(states: torch.Tensor, members: list[torch.Tensor], pool: int 
         for i in range(0, len(idx), 1024):
             d = torch.cdist(x[i : i + 1024], x, compute_mode="donot_use_mm_for_euclid_dist")  # (b, n), exact
             d[torch.arange(len(d)), torch.arange(i, i + len(d))] = float("inf")  # not itself
-            order = d.topk(max(k, 1), largest=False).indices if k > 0 else torch.arange(i, i + len(d))[:, None]
+            order = d.topk(max(k, 1), largest=False).indices  # a group of one: itself, its only column
             out[idx[i : i + len(d)]] = idx[order[:, torch.arange(pool) % order.shape[1]]]
     return out
