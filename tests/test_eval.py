@@ -431,6 +431,28 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     assert [per_task[t]["models"]["vt"]["trained_on_task"] for t in report["task"]] == [True, True, False]
     assert per_task["press_button"]["models"]["vt"]["dataset"] == str(data["press_button"].resolve())
     assert "| rack_plate | vt | world model, touch |" in out.with_suffix(".md").read_text()
+    # --action-scale task: CEM's spread from the planned task's data alone, not from both tasks'
+    from vtdata.learning.cache import load_caches
+    from vtwm.cem import ActionScale
+
+    def spread(scale: dict) -> np.ndarray:  # per plan dimension (the hand is constant in these demos)
+        return np.array([*scale["translation"], *scale["rotation"]])
+
+    def scale_of(*roots: Path) -> np.ndarray:
+        chunks = np.concatenate(load_caches(list(roots), use_tactile=False).actions)
+        return spread(ActionScale.from_chunks(chunks).to_dict())
+
+    shared = spread(per_task["push"]["models"]["vt"]["action_scale"])
+    assert shared == pytest.approx(scale_of(*data.values()))
+    own = root / "own.json"
+    assert cli_main([*argv[:3], "--checkpoint", str(root / "vt" / "ckpt.pt"), "--out", str(own), *small,
+                     "--action-scale", "task"]) == 0  # fmt: skip
+    scale = spread(json.loads(own.read_text())["models"]["vt"]["action_scale"])
+    assert scale == pytest.approx(scale_of(data["push"])) and scale != pytest.approx(shared)
+    capsys.readouterr()
+    held = [*argv[:2], "rack_plate", "--checkpoint", str(root / "vt" / "ckpt.pt"), "--out", str(own), *small]
+    assert cli_main([*held, "--action-scale", "task"]) == 2  # no rack_plate data to take it from
+    assert "--action-scale task needs a dataset of task 'rack_plate'" in capsys.readouterr().err
 
     out = root / "rollouts.json"
     argv = ["eval-rollouts", "--checkpoint", str(root / "vt" / "ckpt.pt"), str(root / "v" / "ckpt.pt")]

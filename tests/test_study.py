@@ -42,7 +42,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant and --subgoal-every reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every and --action-scale reach every evaluation the study runs; bad values are refused."""
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
@@ -51,20 +51,25 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert HAND_INITS == vtwm.cem.HAND_INITS
     seen = []
     monkeypatch.setattr(vtdata.eval.trials, "evaluate_plans", lambda spec, cfg, *a, **k: seen.append(cfg) or {})
-    study = Study(StudyConfig(out=tmp_path, hand_init="hold", hand_constant=True, subgoal_every=1.0), progress=False)
+    study = Study(StudyConfig(out=tmp_path, hand_init="hold", hand_constant=True, subgoal_every=1.0, action_scale="task"),
+                  progress=False)  # fmt: skip
     assert study._plan("push", "copy-last")
     c = seen[0]
     assert (c.cem.hand_init, c.cem.hand_constant, c.subgoal_every, c.protocol) == ("hold", True, 1.0, "paper")
+    assert c.action_scale == "task"
     assert not study._plan("push", "copy-last")  # its report is there: skipped
-    assert (tmp_path / "reports" / "plan-hand-hold-constant-every-1s" / "push" / "copy-last.json").is_file()
+    assert (tmp_path / "reports" / "plan-hand-hold-constant-every-1s-scale-task" / "push" / "copy-last.json").is_file()
     paper = Study(StudyConfig(out=tmp_path), progress=False)  # the same folder, the paper's options
     assert paper._plan("push", "copy-last")  # not taken for the other options' evaluation
     assert (seen[1].cem.hand_init, seen[1].cem.hand_constant, seen[1].subgoal_every) == ("zero", False, 0.0)
+    assert seen[1].action_scale == "shared"
     assert (tmp_path / "reports" / "plan" / "push" / "copy-last.json").is_file()
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
         StudyConfig(subgoal_every=-1.0)
+    with pytest.raises(VtdataError, match="Valid: shared, task"):
+        StudyConfig(action_scale="push")
 
 
 def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):

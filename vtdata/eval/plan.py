@@ -48,6 +48,7 @@ logger = logging.getLogger(__name__)
 
 GOALS = ("demo", "dataset")
 PROTOCOLS = ("paper", "final")
+ACTION_SCALES = ("shared", "task")
 
 
 @dataclass
@@ -79,6 +80,10 @@ class PlanEvalConfig:
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
+        action_scale: Where CEM's action scale (its spread per action dimension, see
+            :class:`~vtwm.cem.ActionScale`) comes from: ``shared``, every dataset the planner was trained on
+            (or, for the reference planners, every ``--dataset``), the way the models were trained; or
+            ``task``, the planned task's dataset alone (one of them must be the task's).
         threads: Physics threads of the oracle planner.
         workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
@@ -99,6 +104,7 @@ class PlanEvalConfig:
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
     exact_rollout: bool = False
+    action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     threads: int = 1
     workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
@@ -118,7 +124,8 @@ class PlanEvalConfig:
             raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
-        for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS)):  # fmt: skip
+        for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
+                                   ("action_scale", self.action_scale, ACTION_SCALES)):  # fmt: skip
             if value not in valid:
                 raise VtdataError(f"Unknown {name} {value!r}. Available: {', '.join(valid)}")
         self.subgoals = tuple(self.subgoals)

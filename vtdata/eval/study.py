@@ -30,6 +30,7 @@ from vtdata.errors import VtdataError
 logger = logging.getLogger(__name__)
 
 HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
+ACTION_SCALES = ("shared", "task")  # as vtdata.eval.plan.ACTION_SCALES
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
@@ -72,6 +73,8 @@ class StudyConfig:
         hand_constant: One hand command per plan, not per step (eval-plan --hand-constant).
         subgoal_every: Also an intermediate subgoal from the demonstrator whenever this long has passed
             (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
+        action_scale: CEM's action scale (eval-plan --action-scale): shared, from every training task's
+            data, the way the models are trained; or task, from the planned task's data alone.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -100,6 +103,7 @@ class StudyConfig:
     hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
     hand_constant: bool = False
     subgoal_every: float = 0.0
+    action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -128,6 +132,8 @@ class StudyConfig:
             raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
         if not self.subgoal_every >= 0:
             raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
+        if self.action_scale not in ACTION_SCALES:
+            raise VtdataError(f"Unknown action_scale {self.action_scale!r}. Valid: {', '.join(ACTION_SCALES)}")
         self.out = Path(self.out)
 
 
@@ -163,6 +169,8 @@ class Study:
             parts.append("constant" if parts else "hand-constant")
         if c.subgoal_every:
             parts.append(f"every-{c.subgoal_every:g}s")
+        if c.action_scale != "shared":
+            parts.append(f"scale-{c.action_scale}")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -317,7 +325,7 @@ class Study:
         cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
                         hand_constant=c.hand_constant)  # fmt: skip
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads,
-                             workers=c.workers, subgoal_every=c.subgoal_every)  # fmt: skip
+                             workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials

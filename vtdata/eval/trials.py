@@ -175,7 +175,6 @@ def _run_trials(
     """Trials ``cfg.seed + k`` for each ``k`` of ``trials``: their rows, and what the report says about
     the planner (name, tactile use, action scale, dataset); ``done(k, row, about)`` is called as each
     trial finishes."""
-    from vtdata.learning.cache import load_caches
     from vtwm.checkpoint import load_model
 
     model, ckpt = (None, {}) if spec in REFERENCES else load_model(Path(spec))
@@ -194,8 +193,7 @@ def _run_trials(
     if not trained_on_task:
         logger.info("%s was not trained on %s: observing it through %s's encoders", spec, cfg.task, root)
     encoder = LiveEncoder(root, ckpt)
-    chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8): all the training data
-    scale = ActionScale.from_chunks(chunks)
+    scale = action_scale(roots, root, cfg)
     planner = make_planner(spec, cfg, root, scale, model)
     env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
     goals = None
@@ -217,6 +215,23 @@ def _run_trials(
         env.close()
         planner.close()
     return rows, about
+
+
+def action_scale(roots: list[Path], root: Path, cfg: PlanEvalConfig) -> ActionScale:
+    """CEM's action scale for ``cfg.task`` (``cfg.action_scale``): from every dataset of ``roots``
+    (``shared``), or from ``root``, the planner's dataset of the task, alone (``task``)."""
+    from vtdata.learning.cache import load_caches
+
+    if cfg.action_scale == "task":
+        if VtDataset(root).task != cfg.task:
+            found = ", ".join(f"{r} ({VtDataset(r).task})" for r in roots)
+            raise VtdataError(
+                f"--action-scale task needs a dataset of task {cfg.task!r}; the planner has {found}. "
+                "Pass one with --dataset, or use --action-scale shared"
+            )
+        roots = [root]
+    chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8)
+    return ActionScale.from_chunks(chunks)
 
 
 def cache_identity(root: Path) -> str:
