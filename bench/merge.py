@@ -78,7 +78,8 @@ def main() -> None:
     env_config = EnvConfig()
     try:
         # the jobs of a fresh output (nothing recorded yet), recorded into one template shard
-        recorder, _, jobs = open_output(dataclasses.replace(config, out=work / "plan"), env_config)
+        env, _, recorder, _, jobs = open_output(dataclasses.replace(config, out=work / "plan"), env_config)
+        env.close()
         recorder.close()
         start = time.perf_counter()
         record_shard(work / "template", jobs, config, env_config)

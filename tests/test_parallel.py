@@ -20,7 +20,7 @@ from vtdata.collect.merge import (
     shards_root,
     stage_episode_metadata,
 )
-from vtdata.collect.parallel import _worker, worker_cores
+from vtdata.collect.parallel import JobSplit, _worker, worker_cores
 from vtdata.collect.record import RecordConfig, plan_jobs, record, recording_spec, worker_count
 from vtdata.dataset import schema
 from vtdata.dataset.check import check_dataset
@@ -177,6 +177,33 @@ def test_a_merge_killed_between_its_steps_is_completed_or_undone(tmp_path):
     folders("", ".merging", ".shards")  # never swapped: the shards keep their episodes
     settle_merge(out)
     assert (out / "which").read_text() == "out" and shards_root(out).is_dir() and pending(out)
+
+
+def test_the_parent_records_from_the_front_until_the_workers_are_ready_then_the_rest_is_split_in_order():
+    jobs = [(slot, "success") for slot in range(10)]
+    inboxes: list[queue.Queue] = [queue.Queue(), queue.Queue()]
+    split = JobSplit(jobs, inboxes)
+    parent = split.parent_jobs()
+    first = [next(parent) for _ in range(3)]  # the workers are starting up
+    split.hand_out()  # both ready: the 7 jobs the parent has not started, in 3 chunks
+    split.hand_out()  # once only
+    mine = first + list(parent)
+    theirs = [inbox.get_nowait() for inbox in inboxes]
+    assert mine + theirs[0] + theirs[1] == jobs  # every job once, in order: OUT's, then shard 1's, shard 2's
+    assert [len(mine) - 3, *map(len, theirs)] == [2, 2, 3] and all(i.empty() for i in inboxes)
+    # workers slower than the whole run: the parent leaves one job each, so every shard is merged
+    split = JobSplit(jobs[:4], inboxes)
+    assert list(split.parent_jobs()) == jobs[:2]
+    split.hand_out()
+    assert [inbox.get_nowait() for inbox in inboxes] == [[jobs[2]], [jobs[3]]]
+    # a worker failed before the hand-out: the others get nothing, the parent stops after its episode
+    split = JobSplit(jobs, inboxes)
+    parent = split.parent_jobs()
+    assert next(parent) == jobs[0]
+    split.cancel()
+    assert list(parent) == [] and [inbox.get_nowait() for inbox in inboxes] == [None, None]
+    assert JobSplit(jobs, []).parent_jobs().__next__() == jobs[0]  # no workers: all the parent's
+    assert list(JobSplit(jobs, []).parent_jobs()) == jobs
 
 
 def test_workers_are_pinned_one_per_core_only_when_there_are_enough_cores():

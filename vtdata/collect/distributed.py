@@ -69,7 +69,8 @@ def record_ray(config: RecordConfig, env_config: EnvConfig, progress: bool = Tru
     address = None if config.ray == "local" else config.ray
     if not ray.is_initialized():
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
-    recorder, start, jobs = open_output(config, env_config)
+    env, _, recorder, start, jobs = open_output(config, env_config)
+    env.close()  # the tasks build their own
     size = config.ray_batch
     batches = [jobs[i : i + size] for i in range(0, len(jobs), size)]
     root = shards_root(config.out).resolve()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -323,7 +323,7 @@ def record_jobs(
     env: SimEnv,
     recorder: Recorder,
     spec: RecordingSpec,
-    jobs: Sequence[tuple[int, str]],
+    jobs: Iterable[tuple[int, str]],
     config: RecordConfig,
     saved: Callable[[EpisodeRecord], None] | None = None,
     viewer: Any = None,
