@@ -279,45 +279,38 @@ class _Run:
         follower.start()
         interrupted = False
         try:
-            try:
-                record_jobs(env, recorder, spec, self.jobs.parent_jobs(), self.config,
-                            lambda r: self.saved(r.mode, r.success))  # fmt: skip
-                self.split["parent_done"] = time.perf_counter() - self.t0
-                while follower.is_alive():  # the workers' shares
-                    follower.join(0.2)
-                    stop.check()
-            except KeyboardInterrupt:
-                interrupted = True  # each process keeps its finished episodes and drops the one it was on
-                self.jobs.cancel()
-                for proc in self.procs:
-                    if proc.is_alive() and proc.pid is not None:
-                        os.kill(proc.pid, signal.SIGINT)  # those a terminal's Ctrl-C did not reach
-            except BaseException:
-                self.jobs.cancel()
-                for proc in self.procs:
-                    if proc.is_alive() and proc.pid is not None:
-                        os.kill(proc.pid, signal.SIGINT)
+            record_jobs(env, recorder, spec, self.jobs.parent_jobs(), self.config,
+                        lambda r: self.saved(r.mode, r.success))  # fmt: skip
+            self.split["parent_done"] = time.perf_counter() - self.t0
+            while follower.is_alive():  # the workers' shares
+                follower.join(0.2)
+                stop.check()
+        except BaseException as exc:  # each process keeps its finished episodes and drops the one it was on
+            interrupted = isinstance(exc, KeyboardInterrupt)
+            self.jobs.cancel()
+            for proc in self.procs:
+                if proc.is_alive() and proc.pid is not None:
+                    os.kill(proc.pid, signal.SIGINT)  # those a terminal's Ctrl-C did not reach
+            if not interrupted:
                 raise
-            finally:
-                for proc in self.procs:
-                    proc.join()
-                follower.join(5.0)
-                self.stop.set()
-                follower.join()
-                self.bar.close()
-                t_merge = time.perf_counter()
-                try:
-                    merge_shards(self.config.out, frozenset(self.clean))  # every finished episode, after an error too
-                finally:
-                    recorder.close()
-                self.split["merge"] = time.perf_counter() - t_merge
-                s = self.split
-                logger.info("%d workers: output opened after %.1f s, workers ready after %s s, done after %s s, "
-                            "this process's share after %.1f s, merge %.1f s", len(self.procs) + 1, s["opened"],
-                            _seconds(s["ready"]), _seconds(s["done"]), s["parent_done"], s["merge"],
-                            extra={"split": s})  # fmt: skip
         finally:
+            for proc in self.procs:
+                proc.join()
+            follower.join(5.0)  # the workers' last events
             self.stop.set()
+            follower.join()
+            self.bar.close()
+            t_merge = time.perf_counter()
+            try:
+                merge_shards(self.config.out, frozenset(self.clean))  # every finished episode, after an error too
+            finally:
+                recorder.close()
+            self.split["merge"] = time.perf_counter() - t_merge
+            s = self.split
+            logger.info("%d workers: output opened after %.1f s, workers ready after %s s, done after %s s, "
+                        "this process's share after %.1f s, merge %.1f s", len(self.procs) + 1, s["opened"],
+                        _seconds(s["ready"]), _seconds(s["done"]), s["parent_done"], s["merge"],
+                        extra={"split": s})  # fmt: skip
         if interrupted:
             raise KeyboardInterrupt
         if self.errors:
