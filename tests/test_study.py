@@ -43,12 +43,13 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
     """--hand-init, --hand-constant, --subgoal-every and --action-scale reach every evaluation the study runs; bad values are refused."""
+    import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
-    from vtdata.eval.study import HAND_INITS, Study, StudyConfig
+    from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
 
-    assert HAND_INITS == vtwm.cem.HAND_INITS
+    assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
     seen = []
     monkeypatch.setattr(vtdata.eval.trials, "evaluate_plans", lambda spec, cfg, *a, **k: seen.append(cfg) or {})
     study = Study(StudyConfig(out=tmp_path, hand_init="hold", hand_constant=True, subgoal_every=1.0, action_scale="task"),

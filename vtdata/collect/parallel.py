@@ -67,8 +67,8 @@ class JobSplit:
     every worker is ready, :meth:`hand_out` divides the jobs after the one the parent is on into equal
     contiguous chunks: the first stays the parent's, the others go to the workers in order, so OUT holds
     the parent's episodes, then each shard's, as one process would have written them, and no core waits
-    for another's start-up. Until then the parent leaves the last ``reserve`` jobs (one per worker), so
-    each worker records at least one (the merge is then never skipped).
+    for another's start-up. Until then the parent leaves the last job per worker, so each worker
+    records at least one (the merge is then never skipped).
 
     Args:
         jobs: The ``(slot, mode)`` of every episode to add, in order.
