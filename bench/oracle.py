@@ -1,4 +1,4 @@
-"""Time of one oracle CEM call (the true simulator as the model), latent and privileged cost, one core.
+"""Time of one oracle CEM call (the true simulator as the model), latent, latent+touch and privileged cost, one core.
 
 Usage: python bench/oracle.py [--dataset DIR] [--task push] [--seed 10000] [--threads 1]
 DIR needs encoders and a latent cache (`vtdata train-encoder`, `vtdata encode`); without it, a 2-episode
@@ -28,10 +28,8 @@ from teleop.env import SimEnv
 from vtdata.cli import main as cli_main
 from vtdata.collect.record import RecordConfig, record
 from vtdata.dataset.reader import VtDataset
-from vtdata.eval.observe import LiveEncoder
-from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
+from vtdata.eval.plan import PlanEvalConfig, make_planner, oracle_encoder, setup_trial
 from vtdata.eval.planners import Goal, Observation
-from vtdata.eval.trials import cache_identity
 from vtdata.learning.cache import load_caches
 from vtwm.cem import ActionScale, CEMConfig
 
@@ -55,20 +53,20 @@ def main() -> None:
     root = args.dataset or small_dataset(args.task)
     cem = CEMConfig()
     scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
-    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)})
-    env = SimEnv(args.task, VtDataset(root).env_config(render_tactile=False))
+    encoder = oracle_encoder(root, touch=True)
+    env = SimEnv(args.task, VtDataset(root).env_config(render_tactile=True))
     cfg = PlanEvalConfig(task=args.task, cem=cem, threads=args.threads)
     demo = setup_trial(env, cfg, args.seed)
     env.restore(demo.start.state)
     milestone = demo.subgoals[0]
     assert milestone.frame.scene is not None
     goal = Goal.of_frame(encoder.encode_scene(milestone.frame.scene), milestone.frame)
+    goal.touch = encoder.encode_touch(milestone.frame)
     obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
     figures = {}
-    for cost in ("latent", "privileged"):
-        planner = make_planner(
-            "oracle", PlanEvalConfig(task=args.task, cem=cem, cost=cost, threads=args.threads), root, scale
-        )
+    for cost in ("latent", "latent+touch", "privileged"):
+        cfg = PlanEvalConfig(task=args.task, cem=cem, cost=cost, threads=args.threads)
+        planner = make_planner("oracle", cfg, root, scale, live=encoder)
         start = time.perf_counter()
         planner.plan(obs, goal, cem.horizon, 0)
         figures[cost] = round(time.perf_counter() - start, 2)

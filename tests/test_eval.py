@@ -176,13 +176,58 @@ def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys
     (trial,) = json.loads(out.read_text())["models"]["vt"]["per_trial"]
     assert np.isfinite(trial["final_cost"]) and trial["plans"] == 1
     capsys.readouterr()
-    for spec in (str(runs["v"]), "oracle", "copy-last"):
+    for spec in (str(runs["v"]), "copy-last"):
         argv = ["eval-plan", "--task", "push", "--checkpoint", spec, "--dataset", str(runs["data"]), *small]
         assert cli_main([*argv, "--out", str(out.with_name(f"{Path(spec).stem}.json"))]) == 2, spec
-        assert "only a world model with a tactile stream (VT-WM)" in capsys.readouterr().err
+        assert "only a world model with a tactile stream (VT-WM) or the oracle" in capsys.readouterr().err
+    # the oracle feels its candidates' fingertips through the dataset's tactile encoders
+    argv = ["eval-plan", "--task", "push", "--checkpoint", "oracle", "--dataset", str(runs["data"]), *small]
+    assert cli_main([*argv, "--out", str(out.with_name("oracle.json"))]) == 0
+    oracle = json.loads(out.with_name("oracle.json").read_text())["models"]["oracle"]
+    assert oracle["cost"] == "latent+touch" and np.isfinite(oracle["per_trial"][0]["final_cost"])
     assert (
         cli_main(["eval-plan", "--task", "push", "--checkpoint", str(runs["vt"]), *small, "--touch-weight", "0"]) == 2
     )
+
+
+def test_the_oracles_touch_cost_adds_the_distance_to_the_goals_touch(runs):
+    """Under latent+touch the oracle's candidates cost their latent cost plus the weighted distance of
+    their fingertip latents to the goal's: never less, and more the further the goal's touch is."""
+    from teleop.env import SimEnv
+    from vtdata.dataset.reader import VtDataset
+    from vtdata.eval.plan import PlanEvalConfig, make_planner, oracle_encoder
+    from vtdata.eval.planners import Goal, Observation
+    from vtdata.learning.cache import load_caches
+    from vtwm.cem import ActionScale, CEMConfig, touch_balance
+
+    root = runs["data"]
+    live = oracle_encoder(root, touch=True)
+    env = SimEnv("push", VtDataset(root).env_config(render_tactile=True))
+    frame = env.reset(3)
+    goal = Goal.of_frame(live.encode_scene(frame.scene), frame)
+    goal.touch = live.encode_touch(frame)
+    obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
+    scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
+    cem = CEMConfig(population=4, iterations=1, horizon=2, elites=2)
+    plan = torch.randn(4, 2, 7, generator=torch.Generator().manual_seed(0))
+    costs = {}
+    for cost, weight in (("latent", 1.0), ("latent+touch", 1.0), ("latent+touch", 3.0)):
+        cfg = PlanEvalConfig(task="push", cem=cem, cost=cost, touch_weight=weight)
+        planner = make_planner("oracle", cfg, root, scale, live=live)
+        costs[cost, weight] = planner.batched_cost(obs, goal)(plan)
+        far = dataclasses.replace(goal, touch=goal.touch + 1.0)
+        costs[cost, weight, "far"] = planner.batched_cost(obs, far)(plan)
+        planner.close()
+    env.close()
+    seen = costs["latent", 1.0]
+    assert torch.allclose(costs["latent", 1.0, "far"], seen)  # the latent cost does not read touch
+    for weight in (1.0, 3.0):
+        felt, far = costs["latent+touch", weight] - seen, costs["latent+touch", weight, "far"] - seen
+        assert (felt >= -1e-5).all() and (far > felt).all()
+        balance = touch_balance(goal.latent, goal.touch, weight)
+        # the goal's touch moved by 1 per element: the touch term can grow by at most that much
+        assert (far - felt <= balance * goal.touch.numel() ** 0.5 + 1e-3).all()
+    assert (costs["latent+touch", 3.0, "far"] - seen > costs["latent+touch", 1.0, "far"] - seen).all()
 
 
 TIMINGS = ("plan_time_s", "plan_time_per_plan_s", "wall_s")

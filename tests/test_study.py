@@ -42,7 +42,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every and --action-scale reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --action-scale and --touch-cost reach every evaluation the study runs; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -65,6 +65,12 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert (seen[1].cem.hand_init, seen[1].cem.hand_constant, seen[1].subgoal_every) == ("zero", False, 0.0)
     assert seen[1].action_scale == "shared"
     assert (tmp_path / "reports" / "plan" / "push" / "copy-last.json").is_file()
+    # --touch-cost: the planners that feel plan with latent+touch, the others with the latent cost, in their own folder
+    felt = Study(StudyConfig(out=tmp_path, touch_cost=True), progress=False)
+    for planner in ("copy-last", "v", "vt", "oracle"):
+        assert felt._plan("push", planner)
+    assert [c.cost for c in seen[2:]] == ["latent", "latent", "latent+touch", "latent+touch"]
+    assert (tmp_path / "reports" / "plan-touch-cost" / "push" / "vt.json").is_file()
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):

@@ -243,6 +243,15 @@ def latent_goal_cost(
     return cost
 
 
+def touch_balance(goal: torch.Tensor, goal_touch: torch.Tensor, weight: float = 1.0) -> float:
+    """The touch term's factor in :func:`latent_touch_goal_cost`: ``weight * sqrt(Sv * Dv / (St * Dt))``,
+    so that with ``weight`` 1 an equal per-element error weighs the same in the vision ``goal`` and the
+    tactile ``goal_touch`` latents."""
+    if not weight > 0:
+        raise CEMError(f"the touch weight must be > 0, got {weight}")
+    return weight * (goal.numel() / goal_touch.numel()) ** 0.5
+
+
 def latent_touch_goal_cost(
     rollout: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
     goal: torch.Tensor,
@@ -264,9 +273,7 @@ def latent_touch_goal_cost(
         scale: Plan units -> dataset actions.
         weight: Weight of the touch term (> 0).
     """
-    if not weight > 0:
-        raise CEMError(f"the touch weight must be > 0, got {weight}")
-    balance = weight * (goal.numel() / goal_touch.numel()) ** 0.5
+    balance = touch_balance(goal, goal_touch, weight)
 
     def cost(plan: torch.Tensor) -> torch.Tensor:
         vision, touch = rollout(scale.to_chunks(plan))

@@ -105,10 +105,8 @@ def candidate_ranking(
     import torch
 
     from teleop.env import SimEnv
-    from vtdata.eval.observe import LiveEncoder
-    from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
+    from vtdata.eval.plan import PlanEvalConfig, make_planner, oracle_encoder, setup_trial
     from vtdata.eval.planners import Goal, Observation
-    from vtdata.eval.trials import cache_identity
     from vtdata.learning.cache import load_caches
     from vtwm.cem import ActionScale, CEMConfig
 
@@ -118,7 +116,7 @@ def candidate_ranking(
     latent_cfg = PlanEvalConfig(task=task, cem=cem, subgoal_every=subgoal_every)
     oracle = make_planner("oracle", latent_cfg, root, scale)
     privileged = make_planner("oracle", PlanEvalConfig(task=task, cem=cem, cost="privileged"), root, scale)
-    encoder = LiveEncoder(root, {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)})
+    encoder = oracle_encoder(root)
     env = SimEnv(task, ds.env_config(render_tactile=False))
     rows: list[dict] = []
     near_rows: list[dict] = []

@@ -49,6 +49,11 @@ def checkpoint_dataset(
     return (dataset_for_task(roots, task) if task is not None else None) or roots[0]
 
 
+def cache_identity(root: Path) -> str:
+    """The identity of the encoders ``root``'s latent cache was made with (what a checkpoint records)."""
+    return json.dumps(cache_info(root)["identities"], sort_keys=True)
+
+
 class LiveEncoder:
     """Encodes live frames the way the checkpoint's training data were encoded.
 
@@ -60,7 +65,7 @@ class LiveEncoder:
 
     def __init__(self, root: Path, checkpoint: dict) -> None:
         info = cache_info(root)
-        identity = json.dumps(info["identities"], sort_keys=True)
+        identity = cache_identity(root)
         if checkpoint["encoder_identity"] != identity:
             raise VtdataError(
                 f"the checkpoint was trained on latents of {checkpoint['encoder_identity']}, but {root}'s current "
@@ -106,6 +111,19 @@ class LiveEncoder:
         if not self.use_tactile:
             raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
         return self._tactile_tokens(frame.tactile, frame.tactile)
+
+    @torch.no_grad()
+    def encode_touch_batch(self, frames: list[dict[str, np.ndarray]]) -> torch.Tensor:
+        """Tactile latents ``(P, St, Dt)`` of ``P`` frames' fingertip images (finger name -> ``(H, W, 3)``),
+        each on its own as :meth:`encode_touch` does (the oracle's candidates' last frames)."""
+        if not self.use_tactile:
+            raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
+        tokens = []
+        for finger, enc in zip(self.fingers, self.tactile, strict=True):
+            now = np.stack([f[finger] for f in frames])  # (P, H, W, 3)
+            x = np.stack([now, now], axis=1) if self.pairs else now  # a pair encoder: no motion
+            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x))).cpu())  # (P, S_f, Dt)
+        return torch.cat(tokens, dim=1)
 
     def _tactile_tokens(self, now: dict[str, np.ndarray], earlier: dict[str, np.ndarray]) -> torch.Tensor:
         """``(St, Dt)``: each finger's image encoded (with ``earlier``'s for a pair encoder), in cache order."""

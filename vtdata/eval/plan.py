@@ -29,7 +29,7 @@ from teleop.tasks.base import PlanningEpisode
 from vtdata.dataset import schema
 from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
-from vtdata.eval.observe import LiveEncoder
+from vtdata.eval.observe import LiveEncoder, cache_identity
 from vtdata.eval.planners import (
     COSTS,
     CopyLastPlanner,
@@ -72,7 +72,7 @@ class PlanEvalConfig:
             declared ones (empty: the task's; ``done``: the demonstrator's last frame).
         cost: latent (L2 of the vision latents, what a world model can score), privileged (the wrist's and
             objects' distance to the goal state: the oracle only) or latent+touch (latent plus the L2 of the
-            imagined tactile latents to the goal frame's: a world model that imagines touch, VT-WM, only).
+            imagined tactile latents to the goal frame's: a world model that imagines touch, VT-WM, or the oracle).
         touch_weight: Weight of the touch term of ``latent+touch`` (1: an equal per-element error weighs
             the same in both streams).
         max_demo_seconds: Longest demonstration run for the goals [s].
@@ -296,12 +296,23 @@ def run_trial(
     }
 
 
-def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale, ckpt_model: object = None) -> Planner:
-    """The planner ``spec`` names: a loaded checkpoint's model, ``oracle``, ``copy-last`` or ``random``."""
-    if cfg.cost == "latent+touch" and not getattr(getattr(ckpt_model, "config", None), "use_tactile", False):
+def oracle_encoder(root: Path, touch: bool = False) -> LiveEncoder:
+    """The :class:`LiveEncoder` the reference planners observe through: ``root``'s scene encoder (and,
+    with ``touch``, its tactile encoders: the oracle's ``latent+touch`` cost)."""
+    return LiveEncoder(root, {"model_config": {"use_tactile": touch}, "encoder_identity": cache_identity(root)})
+
+
+def make_planner(
+    spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale, ckpt_model: object = None,
+    live: LiveEncoder | None = None,
+) -> Planner:  # fmt: skip
+    """The planner ``spec`` names: a loaded checkpoint's model, ``oracle``, ``copy-last`` or ``random``
+    (the oracle's ``latent+touch`` cost encodes touch with ``live``, a :class:`LiveEncoder` with touch)."""
+    tactile_model = getattr(getattr(ckpt_model, "config", None), "use_tactile", False)
+    if cfg.cost == "latent+touch" and not (tactile_model or spec == "oracle"):
         raise VtdataError(
-            f"--cost latent+touch scores imagined touch: only a world model with a tactile stream (VT-WM) can plan "
-            f"with it, not {spec}; use --cost latent"
+            f"--cost latent+touch scores imagined touch: only a world model with a tactile stream (VT-WM) or the "
+            f"oracle can plan with it, not {spec}; use --cost latent"
         )
     if spec == "oracle":
         from vtdata.learning.cache import cache_specs
@@ -309,7 +320,13 @@ def make_planner(spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale,
 
         ds = VtDataset(root)
         encoder = scene_encoder(ds, cache_specs(root)["vision"])
-        return OraclePlanner(cfg.task, ds.env_config(), encoder, scale, cfg.cem, cfg.cost, cfg.threads)
+        touch = None
+        if cfg.cost == "latent+touch":
+            live = live if live is not None and live.use_tactile else oracle_encoder(root, touch=True)
+            touch = live.encode_touch_batch
+        return OraclePlanner(
+            cfg.task, ds.env_config(), encoder, scale, cfg.cem, cfg.cost, cfg.threads, touch, cfg.touch_weight
+        )
     if cfg.cost == "privileged":
         raise VtdataError(f"--cost privileged reads the true state: only the oracle can plan with it, not {spec}")
     if spec == "copy-last":

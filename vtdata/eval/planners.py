@@ -4,8 +4,9 @@ against.
 - :class:`WorldModelPlanner`: CEM in a trained world model's imagination (VT-WM, V-WM).
 - :class:`OraclePlanner`: the same CEM with the true simulator as its model: every candidate is run
   from the current state (restored per candidate) and scored with the same latent cost through the
-  same encoder, or with the privileged state distance (``cost="privileged"``). An upper bound: if it
-  fails, the protocol or the cost is wrong, not the model.
+  same encoder (with ``cost="latent+touch"``, the candidates' fingertip images too, through the same
+  tactile encoders), or with the privileged state distance (``cost="privileged"``). An upper bound: if
+  it fails, the protocol or the cost is wrong, not the model.
 - :class:`CopyLastPlanner`: a "model" that imagines the last frame forever (every candidate costs the
   same), and :class:`RandomPlanner`: plans drawn at random. Floors.
 """
@@ -25,7 +26,16 @@ from teleop.env import EnvConfig, Frame, SimEnv, SimState
 from teleop.names import PALM_SITE
 from teleop.rollout import BatchRollout
 from teleop.scene import SCENE_CAMERA
-from vtwm.cem import PLAN_DIM, ActionScale, CEMConfig, CEMResult, cem, latent_goal_cost, latent_touch_goal_cost
+from vtwm.cem import (
+    PLAN_DIM,
+    ActionScale,
+    CEMConfig,
+    CEMResult,
+    cem,
+    latent_goal_cost,
+    latent_touch_goal_cost,
+    touch_balance,
+)
 from vtwm.encoders.base import FrameEncoder
 from vtwm.model import WorldModel
 
@@ -210,13 +220,19 @@ class OraclePlanner(Planner):
     would give, without sensing or rendering on the way); only what the cost reads is then computed:
     the last frame of each candidate, rendered and encoded with ``encoder`` (the encoder the world
     models are judged with) for the latent cost, or the wrist and object positions for the
-    privileged cost.
+    privileged cost. Under ``latent+touch`` the four fingertip sensors are rendered too and encoded
+    with ``touch``, and scored against the goal frame's as a VT-WM's imagined touch is
+    (:func:`~vtwm.cem.latent_touch_goal_cost`): the upper bound of planning with touch.
 
     Args:
         task: Task registry name.
         env_config: The recording's simulation settings (camera included).
         encoder: The scene encoder of the latent cost.
+        cost: ``latent``, ``privileged`` or ``latent+touch``.
         threads: Physics threads.
+        touch: Fingertip images of ``P`` frames -> their tactile latents ``(P, St, Dt)`` (needed for
+            ``latent+touch``; see :meth:`vtdata.eval.observe.LiveEncoder.encode_touch_batch`).
+        touch_weight: Weight of the touch term under ``latent+touch``.
     """
 
     name = "oracle"
@@ -230,11 +246,15 @@ class OraclePlanner(Planner):
         config: CEMConfig,
         cost: str = "latent",
         threads: int = 1,
+        touch: Callable[[list[dict[str, np.ndarray]]], torch.Tensor] | None = None,
+        touch_weight: float = 1.0,
     ) -> None:
         super().__init__(scale, config)
-        if cost not in ("latent", "privileged"):
-            raise ValueError(f"the oracle plans with --cost latent or privileged, not {cost!r}")
-        self.cost_kind = cost
+        if cost not in COSTS:
+            raise ValueError(f"the oracle plans with --cost {', '.join(COSTS)}, not {cost!r}")
+        if cost == "latent+touch" and touch is None:
+            raise ValueError("the oracle's --cost latent+touch needs the tactile encoders (touch=...)")
+        self.cost_kind, self.touch, self.touch_weight = cost, touch, touch_weight
         self.encoder = encoder
         self.env = SimEnv(task, dataclasses.replace(env_config, render_camera=False, render_tactile=False))
         self.camera = SceneCamera(self.env.model, SCENE_CAMERA, env_config.camera_height, env_config.camera_width)
@@ -246,24 +266,35 @@ class OraclePlanner(Planner):
             raise ValueError("the oracle plans from the simulator's state; the observation has none")
         state = obs.sim
         env = self.env
+        felt = self.cost_kind == "latent+touch"
+        if felt and goal.touch is None:
+            raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
 
         def cost(plan: torch.Tensor) -> torch.Tensor:  # (P, H, 7) -> (P,)
             actions = self.scale.to_chunks(plan).reshape(plan.shape[0], -1, 8).numpy().astype(np.float64)
             self.batch.run(state, actions)
             self.candidates += len(actions)
-            finals, values = [], []
+            finals, values, tips = [], [], []
             for p in range(len(actions)):
                 self.batch.load(p)
                 if self.cost_kind == "privileged":
                     wrist = env.data.site_xpos[env.model.site(PALM_SITE).id]
                     values.append(state_distance(wrist, env.task.environment_state(env.data), goal))
-                else:
-                    finals.append(self.camera.render(env.data, env.task.decorate_scene))
+                    continue
+                finals.append(self.camera.render(env.data, env.task.decorate_scene))
+                if felt:
+                    tips.append({s.tip.finger: s.render(env.model, env.data)[0] for s in env.sensors})
             if self.cost_kind == "privileged":
                 return torch.tensor(values)
             with torch.no_grad():
                 latents = self.encoder.encode(torch.from_numpy(np.stack(finals)))  # (P, Sv, Dv)
-            return (latents - goal.latent).flatten(1).norm(dim=1)
+            seen = (latents - goal.latent).flatten(1).norm(dim=1)  # (P,)
+            if not felt:
+                return seen
+            assert self.touch is not None and goal.touch is not None
+            touch = self.touch(tips)  # (P, St, Dt)
+            balance = touch_balance(goal.latent, goal.touch, self.touch_weight)
+            return seen + balance * (touch - goal.touch).flatten(1).norm(dim=1)
 
         return cost
 

@@ -36,6 +36,7 @@ PLANNERS = ("oracle", "vt", "v", "copy-last")
 OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
+FEELING = ("oracle", "vt")  # the planners that can score touch (--touch-cost)
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
 
 
@@ -75,6 +76,9 @@ class StudyConfig:
             (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
         action_scale: CEM's action scale (eval-plan --action-scale): shared, from every training task's
             data, the way the models are trained; or task, from the planned task's data alone.
+        touch_cost: The planners that feel (the oracle and VT-WM) plan with eval-plan's --cost
+            latent+touch: the goal frame's fingertip contacts count in the cost. V-WM and the floors keep
+            the latent cost, the only one they can score.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -104,6 +108,7 @@ class StudyConfig:
     hand_constant: bool = False
     subgoal_every: float = 0.0
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
+    touch_cost: bool = False
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -171,6 +176,8 @@ class Study:
             parts.append(f"every-{c.subgoal_every:g}s")
         if c.action_scale != "shared":
             parts.append(f"scale-{c.action_scale}")
+        if c.touch_cost:
+            parts.append("touch-cost")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -324,7 +331,8 @@ class Study:
         c = self.cfg
         cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
                         hand_constant=c.hand_constant)  # fmt: skip
-        cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads,
+        cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
+        cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")

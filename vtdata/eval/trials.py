@@ -24,7 +24,7 @@ from teleop.env import SimEnv
 from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
-from vtdata.eval.plan import PlanEvalConfig, dataset_goals, make_planner, planning_episode, run_trial
+from vtdata.eval.plan import PlanEvalConfig, dataset_goals, make_planner, oracle_encoder, planning_episode, run_trial
 from vtdata.eval.planners import REFERENCES
 from vtdata.eval.trial_log import TrialLog, defaults, identity
 from vtwm.cem import ActionScale
@@ -185,16 +185,17 @@ def _run_trials(
         from vtdata.dataset.reader import dataset_for_task
 
         root = dataset_for_task(roots, cfg.task) or roots[0]
-        ckpt = {"model_config": {"use_tactile": False}, "encoder_identity": cache_identity(root)}
+        # the oracle's touch cost reads the goal frames' touch: observe through the tactile encoders too
+        encoder = oracle_encoder(root, touch=spec == "oracle" and cfg.cost == "latent+touch")
     else:
         roots = checkpoint_datasets(Path(spec), ckpt, dataset)
         root = checkpoint_dataset(Path(spec), ckpt, dataset, cfg.task)
+        encoder = LiveEncoder(root, ckpt)
     trained_on_task = VtDataset(root).task == cfg.task
     if not trained_on_task:
         logger.info("%s was not trained on %s: observing it through %s's encoders", spec, cfg.task, root)
-    encoder = LiveEncoder(root, ckpt)
     scale = action_scale(roots, root, cfg)
-    planner = make_planner(spec, cfg, root, scale, model)
+    planner = make_planner(spec, cfg, root, scale, model, encoder)
     env = SimEnv(cfg.task, VtDataset(root).env_config(render_tactile=encoder.use_tactile))
     goals = None
     if cfg.goal_dataset is not None:
@@ -232,11 +233,3 @@ def action_scale(roots: list[Path], root: Path, cfg: PlanEvalConfig) -> ActionSc
         roots = [root]
     chunks = np.concatenate(load_caches(roots, use_tactile=False).actions)  # (N, A, 8)
     return ActionScale.from_chunks(chunks)
-
-
-def cache_identity(root: Path) -> str:
-    import json
-
-    from vtdata.learning.cache import cache_info
-
-    return json.dumps(cache_info(root)["identities"], sort_keys=True)
