@@ -102,15 +102,13 @@ class LiveEncoder:
         self._history.append(frame.tactile)
         if not self.use_tactile:
             return vision, None
-        return vision, self._tactile_tokens(frame.tactile, self._history[0])
+        return vision, self._tactile_tokens([frame.tactile], [self._history[0]])[0]
 
     @torch.no_grad()
     def encode_touch(self, frame: Frame) -> torch.Tensor:
         """Tactile latents ``(St, Dt)`` of one frame on its own (a goal frame), the earlier frames left
         as they are; a pair encoder sees the frame paired with itself (no motion)."""
-        if not self.use_tactile:
-            raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
-        return self._tactile_tokens(frame.tactile, frame.tactile)
+        return self.encode_touch_batch([frame.tactile])[0]
 
     @torch.no_grad()
     def encode_touch_batch(self, frames: list[dict[str, np.ndarray]]) -> torch.Tensor:
@@ -118,20 +116,18 @@ class LiveEncoder:
         each on its own as :meth:`encode_touch` does (the oracle's candidates' last frames)."""
         if not self.use_tactile:
             raise VtdataError("the checkpoint has no tactile stream: it was trained without touch (V-WM)")
+        return self._tactile_tokens(frames, frames)  # a pair encoder sees each frame with itself: no motion
+
+    def _tactile_tokens(self, now: list[dict[str, np.ndarray]], earlier: list[dict[str, np.ndarray]]) -> torch.Tensor:
+        """``(P, St, Dt)``: each of ``P`` frames' finger images encoded (with ``earlier``'s for a pair
+        encoder), in cache order."""
         tokens = []
         for finger, enc in zip(self.fingers, self.tactile, strict=True):
-            now = np.stack([f[finger] for f in frames])  # (P, H, W, 3)
-            x = np.stack([now, now], axis=1) if self.pairs else now  # a pair encoder: no motion
+            x = np.stack([f[finger] for f in now])  # (P, H, W, 3)
+            if self.pairs:
+                x = np.stack([np.stack([f[finger] for f in earlier]), x], axis=1)  # (P, 2, H, W, 3)
             tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x))).cpu())  # (P, S_f, Dt)
         return torch.cat(tokens, dim=1)
-
-    def _tactile_tokens(self, now: dict[str, np.ndarray], earlier: dict[str, np.ndarray]) -> torch.Tensor:
-        """``(St, Dt)``: each finger's image encoded (with ``earlier``'s for a pair encoder), in cache order."""
-        tokens = []
-        for finger, enc in zip(self.fingers, self.tactile, strict=True):
-            x = np.stack([earlier[finger], now[finger]])[None] if self.pairs else now[finger][None]
-            tokens.append(enc.encode(torch.from_numpy(np.ascontiguousarray(x)))[0].cpu())
-        return torch.cat(tokens, dim=0)
 
     def encode_scene(self, image: np.ndarray) -> torch.Tensor:
         """Vision latents ``(Sv, Dv)`` of one RGB image ``(H, W, 3)`` (a goal image)."""

@@ -34,7 +34,6 @@ from vtwm.cem import (
     cem,
     latent_goal_cost,
     latent_touch_goal_cost,
-    touch_balance,
 )
 from vtwm.encoders.base import FrameEncoder
 from vtwm.model import WorldModel
@@ -264,39 +263,44 @@ class OraclePlanner(Planner):
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
         if obs.sim is None:
             raise ValueError("the oracle plans from the simulator's state; the observation has none")
-        state = obs.sim
-        env = self.env
+        state, env = obs.sim, self.env
         felt = self.cost_kind == "latent+touch"
-        if felt and goal.touch is None:
-            raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
 
-        def cost(plan: torch.Tensor) -> torch.Tensor:  # (P, H, 7) -> (P,)
-            actions = self.scale.to_chunks(plan).reshape(plan.shape[0], -1, 8).numpy().astype(np.float64)
-            self.batch.run(state, actions)
-            self.candidates += len(actions)
-            finals, values, tips = [], [], []
-            for p in range(len(actions)):
-                self.batch.load(p)
-                if self.cost_kind == "privileged":
+        def run(chunks: torch.Tensor) -> int:  # (P, H, A, 8): every candidate from ``state``; returns P
+            self.batch.run(state, chunks.reshape(chunks.shape[0], -1, 8).numpy().astype(np.float64))
+            self.candidates += chunks.shape[0]
+            return chunks.shape[0]
+
+        if self.cost_kind == "privileged":
+
+            def privileged(plan: torch.Tensor) -> torch.Tensor:  # (P, H, 7) -> (P,)
+                values = []
+                for p in range(run(self.scale.to_chunks(plan))):
+                    self.batch.load(p)
                     wrist = env.data.site_xpos[env.model.site(PALM_SITE).id]
                     values.append(state_distance(wrist, env.task.environment_state(env.data), goal))
-                    continue
+                return torch.tensor(values)
+
+            return privileged
+
+        def rollout(chunks: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+            """The candidates' last frames, as a world model's rollout: vision ``(P, 1, Sv, Dv)`` and,
+            under latent+touch, tactile ``(P, 1, St, Dt)`` latents."""
+            finals, tips = [], []
+            for p in range(run(chunks)):
+                self.batch.load(p)
                 finals.append(self.camera.render(env.data, env.task.decorate_scene))
                 if felt:
                     tips.append({s.tip.finger: s.render(env.model, env.data)[0] for s in env.sensors})
-            if self.cost_kind == "privileged":
-                return torch.tensor(values)
             with torch.no_grad():
-                latents = self.encoder.encode(torch.from_numpy(np.stack(finals)))  # (P, Sv, Dv)
-            seen = (latents - goal.latent).flatten(1).norm(dim=1)  # (P,)
-            if not felt:
-                return seen
-            assert self.touch is not None and goal.touch is not None
-            touch = self.touch(tips)  # (P, St, Dt)
-            balance = touch_balance(goal.latent, goal.touch, self.touch_weight)
-            return seen + balance * (touch - goal.touch).flatten(1).norm(dim=1)
+                vision = self.encoder.encode(torch.from_numpy(np.stack(finals)))[:, None]
+            return vision, (self.touch(tips)[:, None] if felt and self.touch is not None else None)
 
-        return cost
+        if not felt:
+            return latent_goal_cost(lambda chunks: rollout(chunks)[0], goal.latent, self.scale)
+        if goal.touch is None:
+            raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
+        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)  # type: ignore[arg-type]
 
     def close(self) -> None:
         self.camera.close()
