@@ -116,3 +116,43 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
     assert set(saved) == {"record", "plan-hand-goal"}
     assert set(other.timings()) == {"record", "plan"} and "plan" not in study.timings()
     assert other.timings()["record"] == study.timings()["record"] >= timings["record"] + 0.1
+
+
+def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_extends(tmp_path):
+    """scale-task against the paper's, scale-task-touch-cost against scale-task, over the seeds both ran;
+    a running trial log counts its finished trials; an option no folder below ran is shown unpaired."""
+    from vtdata.eval.study_report import option_parts, options_comparison
+    from vtdata.eval.trial_log import TrialLog
+
+    def report(folder: str, task: str, planner: str, outcomes: list[bool]) -> None:
+        path = tmp_path / folder / task / f"{planner}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        trials = [{"seed": 10000 + i, "success": ok} for i, ok in enumerate(outcomes)]
+        path.write_text(json.dumps({"per_trial": trials}))
+
+    assert option_parts(tmp_path / "plan") == frozenset()
+    assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost") == {
+        "hand-goal", "constant", "every-1s", "scale-task", "touch-cost"}  # fmt: skip
+    assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
+    assert options_comparison(tmp_path) == ("", [])
+    report("plan", "push", "vt", [False] * 8)
+    report("plan-scale-task", "push", "vt", [True] * 7 + [False])
+    report("plan-scale-task-touch-cost", "push", "vt", [True, True, False, False, True, True, True, False])
+    log = TrialLog(
+        tmp_path / "plan-hand-goal-scale-task" / "rack_plate" / "oracle.trials.jsonl", {"checkpoint": "oracle"}
+    )
+    for i, ok in enumerate([True, False, True]):
+        log.add(i, {"seed": 10000 + i, "success": ok}, {"planner": "oracle"})
+    table, rows = options_comparison(tmp_path)
+    by = {(r["options"], r["task"], r["planner"]): r for r in rows}
+    assert set(by) == {("scale-task", "push", "vt"), ("scale-task-touch-cost", "push", "vt"),
+                       ("hand-goal-scale-task", "rack_plate", "oracle")}  # fmt: skip
+    task = by["scale-task", "push", "vt"]
+    assert task["against"]["options"] == "paper" and (task["against"]["only_a"], task["against"]["only_b"]) == (0, 7)
+    assert task["against"]["p"] == pytest.approx(2 / 2**7)
+    touch = by["scale-task-touch-cost", "push", "vt"]
+    assert touch["against"]["options"] == "scale-task" and touch["successes"] == 5
+    assert (touch["against"]["only_a"], touch["against"]["only_b"]) == (2, 0)
+    rack = by["hand-goal-scale-task", "rack_plate", "oracle"]
+    assert (rack["successes"], rack["trials"], rack["finished"]) == (2, 3, False) and "against" not in rack
+    assert "2/3 (0.67" in table and "running" in table and "not run" in table

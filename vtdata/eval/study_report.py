@@ -5,12 +5,22 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from vtdata.cli.fields import changed_flags
 from vtdata.eval import trial_log
-from vtdata.eval.report import markdown_table, plan_markdown, plan_plot, plan_report, tasks_plan_report, write_report
+from vtdata.eval.report import (
+    markdown_table,
+    mcnemar,
+    plan_markdown,
+    plan_plot,
+    plan_report,
+    tasks_plan_report,
+    wilson_interval,
+    write_report,
+)
 from vtdata.eval.trials import summarize
 
 if TYPE_CHECKING:
@@ -101,6 +111,87 @@ def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
     return (next(iter(reports.values())) if len(reports) == 1 else tasks_plan_report(reports)), running
 
 
+def plan_outcomes(folder: Path) -> dict[str, dict[str, tuple[dict[int, bool], bool]]]:
+    """Every evaluation kept in one plan folder (``reports/plan<options>``): task -> planner ->
+    (trial seed -> success, finished). A finished evaluation's report wins over its trial log; a log
+    alone (running or stopped) gives the trials finished so far."""
+    out: dict[str, dict[str, tuple[dict[int, bool], bool]]] = {}
+    for task_dir in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+        found: dict[str, tuple[dict[int, bool], bool]] = {}
+        for report in sorted(task_dir.glob("*.json")):
+            trials = json.loads(report.read_text()).get("per_trial", [])
+            found[report.stem] = ({int(t["seed"]): bool(t["success"]) for t in trials}, True)
+        for log in sorted(task_dir.glob("*.trials.jsonl")):
+            name = log.name.removesuffix(".trials.jsonl")
+            if name not in found:
+                _, rows, _ = trial_log.read(log)
+                found[name] = ({int(r["seed"]): bool(r["success"]) for r in rows.values()}, False)
+        if found:
+            out[task_dir.name] = found
+    return out
+
+
+_OPTION_PART = re.compile(r"hand-(?:hold|goal)|hand-constant|constant|every-[^-]+s|scale-[a-z]+|touch-cost")
+
+
+def option_parts(folder: Path) -> frozenset[str]:
+    """The planning options a plan folder was run with, from its name (``plan-hand-goal-constant-scale-task``
+    -> {hand-goal, constant, scale-task}; ``plan``, the paper's: none); see ``Study.options``."""
+    return frozenset(_OPTION_PART.findall(folder.name.removeprefix("plan")))
+
+
+def options_comparison(reports: Path) -> tuple[str, list[dict]]:
+    """What each planning option moved: every evaluation kept under options other than the paper's
+    (``reports/plan-<options>``), paired over the trial seeds both ran (exact McNemar) with the same
+    task and planner under the nearest options it extends (the most options of its own that some other
+    folder ran alone, the paper's at least: ``scale-task-touch-cost`` against ``scale-task``). Returns
+    the Markdown table and its rows ("" and [] when no option other than the paper's was run)."""
+    folders = {f: option_parts(f) for f in sorted(reports.glob("plan*")) if f.is_dir()}
+    outcomes = {f: plan_outcomes(f) for f in folders}
+    rows: list[dict] = []
+    for folder, parts in folders.items():
+        if not parts:
+            continue
+        for task, planners in outcomes[folder].items():
+            for planner, (seeds, finished) in planners.items():
+                k, n = sum(seeds.values()), len(seeds)
+                if n == 0:
+                    continue
+                row = {"options": folder.name.removeprefix("plan-"), "task": task, "planner": planner,
+                       "successes": k, "trials": n, "finished": finished, "interval": wilson_interval(k, n)}  # fmt: skip
+                bases = [f for f, q in folders.items() if q < parts and planner in outcomes[f].get(task, {})]
+                if bases:
+                    base = max(bases, key=lambda f: len(folders[f]))
+                    theirs = outcomes[base][task][planner][0]
+                    shared = sorted(set(seeds) & set(theirs))
+                    if shared:
+                        test = mcnemar([theirs[s] for s in shared], [seeds[s] for s in shared])
+                        row["against"] = {"options": base.name.removeprefix("plan-") if folders[base] else "paper",
+                                          "successes": sum(theirs[s] for s in shared), "trials": len(shared), **test}  # fmt: skip
+                rows.append(row)
+    if not rows:
+        return "", []
+    table = []
+    for r in rows:
+        lo, hi = r["interval"]
+        cell = f"{r['successes']}/{r['trials']} ({r['successes'] / r['trials']:.2f} [{lo:.2f}, {hi:.2f}])"
+        if not r["finished"]:
+            cell += ", running"
+        if "against" in r:
+            t = r["against"]
+            versus = [
+                t["options"],
+                f"{t['successes']}/{t['trials']}",
+                f"{t['only_a']} / {t['only_b']}, p = {t['p']:.3g}",
+            ]
+        else:
+            versus = ["-", "not run", "-"]
+        table.append([r["options"], r["task"], r["planner"], cell, *versus])
+    header = ["options", "task", "planner", "successes", "against the options", "their successes, same seeds",
+              "only theirs / only these, exact McNemar"]  # fmt: skip
+    return markdown_table(header, table), rows
+
+
 def write_study_report(study: Study) -> Path:
     """``reports/report.md`` (and ``report.json``, ``plan.png``) from whatever the stages have written;
     ``report-<options>.md`` and so on under planning options other than the paper's (see ``Study.plans``)."""
@@ -157,6 +248,12 @@ def write_study_report(study: Study) -> Path:
                          + "; ".join(running) + "."]  # fmt: skip
             write_report(plans, out / f"{key}.json", plan_markdown(plans), plan_plot(plans))
             report[key] = plans
+    table, compared = options_comparison(out)
+    if compared:
+        text += ["## What the planning options moved", "Every evaluation kept under planning options other than "
+                 "the paper's (`reports/plan-<options>`), against the same planner under the nearest options it "
+                 "extends (the paper's at least), on the trial seeds both ran.", "", table]  # fmt: skip
+        report["options"] = compared
     path = out / f"report{suffix}.md"
     path.write_text("\n".join(text) + "\n")
     (out / f"report{suffix}.json").write_text(json.dumps(report, indent=2, default=str))
