@@ -134,6 +134,22 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost") == {
         "hand-goal", "constant", "every-1s", "scale-task", "touch-cost"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
+    # every folder name Study.options makes reads back as its own options, one part per option changed
+    import itertools
+
+    from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
+
+    seen = {}
+    for hand, constant, every, scale, touch in itertools.product(
+        HAND_INITS, (False, True), (0.0, 1.0, 0.25, 1e-05), ACTION_SCALES, (False, True)
+    ):
+        cfg = StudyConfig(out=tmp_path, hand_init=hand, hand_constant=constant, subgoal_every=every,
+                          action_scale=scale, touch_cost=touch)  # fmt: skip
+        parts = option_parts(Study(cfg, progress=False).plans)
+        changed = (hand != "zero") + constant + (every != 0) + (scale != "shared") + touch
+        assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
+        assert parts not in seen.values()
+        seen[cfg.out, hand, constant, every, scale, touch] = parts
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

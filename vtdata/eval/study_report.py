@@ -131,7 +131,9 @@ def plan_outcomes(folder: Path) -> dict[str, dict[str, tuple[dict[int, bool], bo
     return out
 
 
-_OPTION_PART = re.compile(r"hand-(?:hold|goal)|hand-constant|constant|every-[^-]+s|scale-[a-z]+|touch-cost")
+_OPTION_PART = re.compile(
+    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost"
+)
 
 
 def option_parts(folder: Path) -> frozenset[str]:
