@@ -235,3 +235,6 @@ def test_a_touch_cost_finds_the_plan_whose_imagined_touch_matches_the_goal():
     torch.testing.assert_close(felt2, 2 * seen)
     with pytest.raises(CEMError, match="touch weight"):
         latent_touch_goal_cost(rollout, scene, goal_touch, scale, weight=0.0)
+    blind_rollout = lambda c: (rollout(c)[0], None)  # noqa: E731  # a vision-only model's rollout
+    with pytest.raises(CEMError, match="imagines no touch"):
+        latent_touch_goal_cost(blind_rollout, scene, goal_touch, scale)(torch.zeros(1, 3, PLAN_DIM))

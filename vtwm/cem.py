@@ -253,7 +253,7 @@ def touch_balance(goal: torch.Tensor, goal_touch: torch.Tensor, weight: float = 
 
 
 def latent_touch_goal_cost(
-    rollout: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+    rollout: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor | None]],
     goal: torch.Tensor,
     goal_touch: torch.Tensor,
     scale: ActionScale,
@@ -267,7 +267,8 @@ def latent_touch_goal_cost(
 
     Args:
         rollout: Dataset action chunks ``(P, H, chunk, 8)`` -> imagined vision ``(P, H, Sv, Dv)`` and
-            tactile ``(P, H, St, Dt)`` latents.
+            tactile ``(P, H, St, Dt)`` latents (as ``WorldModel.rollout`` gives them; a rollout without
+            touch, None, is refused when the cost is called).
         goal: Goal vision latents ``(Sv, Dv)``.
         goal_touch: Goal tactile latents ``(St, Dt)``.
         scale: Plan units -> dataset actions.
@@ -277,6 +278,8 @@ def latent_touch_goal_cost(
 
     def cost(plan: torch.Tensor) -> torch.Tensor:
         vision, touch = rollout(scale.to_chunks(plan))
+        if touch is None:
+            raise CEMError("the rollout imagines no touch (a vision-only model): use the latent cost")
         seen = (vision[:, -1] - goal).flatten(1).norm(dim=1)  # (P,)
         felt = (touch[:, -1] - goal_touch).flatten(1).norm(dim=1)  # (P,)
         return seen + balance * felt

@@ -177,7 +177,7 @@ class WorldModelPlanner(Planner):
             return latent_goal_cost(lambda chunks: rollout(chunks)[0], goal.latent, self.scale)
         if goal.touch is None:
             raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
-        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)  # type: ignore[arg-type]
+        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)
 
     def imagine(self, obs: Observation, plan: torch.Tensor) -> torch.Tensor:
         return self._rollout(obs)(self.scale.to_chunks(plan)[None])[0][0]
@@ -300,7 +300,7 @@ class OraclePlanner(Planner):
             return latent_goal_cost(lambda chunks: rollout(chunks)[0], goal.latent, self.scale)
         if goal.touch is None:
             raise ValueError("--cost latent+touch needs the goal's tactile latents (Goal.touch)")
-        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)  # type: ignore[arg-type]
+        return latent_touch_goal_cost(rollout, goal.latent, goal.touch, self.scale, self.touch_weight)
 
     def close(self) -> None:
         self.camera.close()
