@@ -121,7 +121,8 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
 def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_extends(tmp_path):
     """scale-task against the paper's, scale-task-touch-cost against scale-task, over the seeds both ran;
     a running trial log counts its finished trials; an option no folder below ran is shown unpaired."""
-    from vtdata.eval.study_report import option_parts, options_comparison
+    from vtdata.eval.study import option_parts
+    from vtdata.eval.study_report import options_comparison
     from vtdata.eval.trial_log import TrialLog
 
     def report(folder: str, task: str, planner: str, outcomes: list[bool]) -> None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import shutil
 import threading
 import time
@@ -140,6 +141,18 @@ class StudyConfig:
         if self.action_scale not in ACTION_SCALES:
             raise VtdataError(f"Unknown action_scale {self.action_scale!r}. Valid: {', '.join(ACTION_SCALES)}")
         self.out = Path(self.out)
+
+
+_OPTION_PART = re.compile(
+    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost"
+)
+
+
+def option_parts(folder: Path) -> frozenset[str]:
+    """The planning options a plan folder was run with, from its name (``plan-hand-goal-constant-scale-task``
+    -> {hand-goal, constant, scale-task}; ``plan``, the paper's: none): the inverse of :attr:`Study.options`,
+    which names the folders."""
+    return frozenset(_OPTION_PART.findall(folder.name.removeprefix("plan")))
 
 
 class Study:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -21,6 +20,7 @@ from vtdata.eval.report import (
     wilson_interval,
     write_report,
 )
+from vtdata.eval.study import option_parts
 from vtdata.eval.trials import summarize
 
 if TYPE_CHECKING:
@@ -129,17 +129,6 @@ def plan_outcomes(folder: Path) -> dict[str, dict[str, tuple[dict[int, bool], bo
         if found:
             out[task_dir.name] = found
     return out
-
-
-_OPTION_PART = re.compile(
-    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost"
-)
-
-
-def option_parts(folder: Path) -> frozenset[str]:
-    """The planning options a plan folder was run with, from its name (``plan-hand-goal-constant-scale-task``
-    -> {hand-goal, constant, scale-task}; ``plan``, the paper's: none); see ``Study.options``."""
-    return frozenset(_OPTION_PART.findall(folder.name.removeprefix("plan")))
 
 
 def options_comparison(reports: Path) -> tuple[str, list[dict]]:
