@@ -21,12 +21,11 @@ import json
 import logging
 import re
 import shutil
-import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from vtdata.errors import VtdataError
+from vtdata.eval.stage_times import StageClock, StageTimes
 
 logger = logging.getLogger(__name__)
 
@@ -162,6 +161,7 @@ class Study:
         self.cfg, self.progress = config, progress
         self.out = config.out
         self.timings_path = self.out / "stages.json"
+        self.times = StageTimes(self.timings_path)
 
     # --- paths ------------------------------------------------------------------------------------
     def data(self, task: str) -> Path:
@@ -203,7 +203,7 @@ class Study:
         """Run ``stages`` in order (skipping what is done); returns the report's path."""
         self.out.mkdir(parents=True, exist_ok=True)
         for stage in stages:
-            with _StageClock(self, self.timing_key(stage)) as clock:
+            with StageClock(self.times, self.timing_key(stage), CLOCK_EVERY) as clock:
                 clock.did = bool(getattr(self, f"stage_{stage}")())
         return self.reports / f"report{self.options}.md"
 
@@ -215,18 +215,8 @@ class Study:
 
     def timings(self) -> dict[str, float]:
         """This study's stage times [s] (its options' own planning stages), by stage name."""
-        saved = self._saved_timings()
+        saved = self.times.read()
         return {s: saved[self.timing_key(s)] for s in STAGES if self.timing_key(s) in saved}
-
-    def _saved_timings(self) -> dict[str, float]:
-        return json.loads(self.timings_path.read_text()) if self.timings_path.is_file() else {}
-
-    def _time(self, stage: str, seconds: float) -> None:
-        timings = self._saved_timings()
-        timings[stage] = timings.get(stage, 0.0) + seconds
-        tmp = self.timings_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(timings, indent=2))
-        tmp.replace(self.timings_path)  # a kill mid-write leaves the last total
 
     def _record(self, task: str, episodes: int) -> bool:
         from vtdata.collect.record import RecordConfig, record
@@ -383,37 +373,3 @@ class Study:
 
         write_study_report(self)
         return True
-
-
-class _StageClock:
-    """Adds a stage's wall time to ``stages.json`` every ``every`` seconds while it runs, so a stage cut
-    short (the study killed, e.g. at the end of a session) still counts the time it ran, and a stage
-    resumed across sessions adds up; at the end the rest is added, when the stage did any work (a skipped
-    stage counts nothing)."""
-
-    def __init__(self, study: Study, stage: str, every: float | None = None) -> None:
-        self.study, self.stage = study, stage
-        self.every = CLOCK_EVERY if every is None else every  # [s]
-        self.did, self.flushed = False, False
-        self.last = time.perf_counter()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._tick, name=f"study-clock-{stage}", daemon=True)
-
-    def __enter__(self) -> _StageClock:
-        self.thread.start()
-        return self
-
-    def _flush(self) -> None:  # from the ticking thread, then once more after it has stopped
-        now = time.perf_counter()
-        self.study._time(self.stage, now - self.last)
-        self.last, self.flushed = now, True
-
-    def _tick(self) -> None:
-        while not self.stop.wait(self.every):
-            self._flush()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop.set()
-        self.thread.join()
-        if self.did or self.flushed or exc[0] is not None:
-            self._flush()

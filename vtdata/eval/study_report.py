@@ -89,17 +89,30 @@ def _imagination_table(study: Study) -> str:
     return markdown_table(header, rows)
 
 
+def _kept(task_dir: Path) -> dict[str, dict | Path]:
+    """The evaluations kept in one task's folder of a plan folder: planner -> its finished report (a
+    dict), or the path of its trial log where it has none (running or stopped). A finished report wins
+    over its log."""
+    if not task_dir.is_dir():
+        return {}
+    kept: dict[str, dict | Path] = {p.stem: json.loads(p.read_text()) for p in sorted(task_dir.glob("*.json"))}
+    for log in sorted(task_dir.glob("*.trials.jsonl")):
+        kept.setdefault(log.name.removesuffix(".trials.jsonl"), log)
+    return kept
+
+
 def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
     """The plan report of ``tasks`` from the finished evaluations, with the trials finished so far of
     those still running (or stopped), and a line naming each of those."""
     reports, running = {}, []
     for task in tasks:
-        folder = study.plans / task
-        models = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
-        for log in sorted(folder.glob("*.trials.jsonl")) if folder.is_dir() else []:
-            name = log.name.removesuffix(".trials.jsonl")
-            header, rows, about = trial_log.read(log)
-            if name in models or not rows or about is None:
+        models = {}
+        for name, found in _kept(study.plans / task).items():
+            if isinstance(found, dict):
+                models[name] = found
+                continue
+            header, rows, about = trial_log.read(found)
+            if not rows or about is None:
                 continue
             done = [rows[k] for k in sorted(rows)]
             models[name] = summarize(header["checkpoint"], done, about, header["protocol"], header["cost"])
@@ -118,14 +131,10 @@ def plan_outcomes(folder: Path) -> dict[str, dict[str, tuple[dict[int, bool], bo
     out: dict[str, dict[str, tuple[dict[int, bool], bool]]] = {}
     for task_dir in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         found: dict[str, tuple[dict[int, bool], bool]] = {}
-        for report in sorted(task_dir.glob("*.json")):
-            trials = json.loads(report.read_text()).get("per_trial", [])
-            found[report.stem] = ({int(t["seed"]): bool(t["success"]) for t in trials}, True)
-        for log in sorted(task_dir.glob("*.trials.jsonl")):
-            name = log.name.removesuffix(".trials.jsonl")
-            if name not in found:
-                _, rows, _ = trial_log.read(log)
-                found[name] = ({int(r["seed"]): bool(r["success"]) for r in rows.values()}, False)
+        for name, kept in _kept(task_dir).items():
+            finished = isinstance(kept, dict)
+            trials = kept.get("per_trial", []) if isinstance(kept, dict) else trial_log.read(kept)[1].values()
+            found[name] = ({int(t["seed"]): bool(t["success"]) for t in trials}, finished)
         if found:
             out[task_dir.name] = found
     return out
