@@ -1,8 +1,11 @@
 """Real-time factor of recording: simulated seconds recorded per wall second, one process.
 
-Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264] [--workers 1 2 [--pin-first] [--unpinned]]
+Usage: python bench/record.py [--task NAME|all] [--episodes 2] [--codec h264] [--hand-visual hull [mesh]]
+                              [--workers 1 2 [--pin-first] [--unpinned]]
 Prints, per task, the split (physics, IK, render, tactile, encoding) and, as its last line, one JSON
-object with every task's figures. With ``--workers N [N ...]``: ``vtdata record --workers N`` end to end
+object with every task's figures. ``--hand-visual hull mesh`` records the same episodes once per way
+of drawing the hand (``EnvConfig.hand_visual``), in this process, and prints each one's real-time
+factor against the first's. With ``--workers N [N ...]``: ``vtdata record --workers N`` end to end
 (start-up, simulation, encoding and the merge included) for each count on the same episodes, episodes per
 hour and real-time factor per count, and the scaling against the first count (``--pin-first``: that one
 pinned to one core, so the scaling is per core); for N > 1, when the output was opened, each worker was
@@ -26,16 +29,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from teleop import demos
 from teleop.env import SimEnv
+from teleop.env_config import VISUALS, EnvConfig
 from teleop.tasks import names
 from vtdata.collect.record import episode_seed, recording_spec, run_episode
 from vtdata.dataset.recorder import Recorder
 from vtdata.dataset.schema import FPS
 
 
-def bench_task(task: str, episodes: int, codec: str) -> dict:
+def bench_task(task: str, episodes: int, codec: str, hand_visual: str = "hull") -> dict:
     out = Path(tempfile.mkdtemp(prefix="vtdata-bench-")) / "ds"
     t_setup = time.perf_counter()
-    env = SimEnv(task)
+    env = SimEnv(task, EnvConfig(hand_visual=hand_visual))
     recorder = Recorder(out, recording_spec(env, codec))  # imports LeRobot (and torch)
     setup = time.perf_counter() - t_setup
     sim_seconds = encode = buffer = 0.0
@@ -61,6 +65,7 @@ def bench_task(task: str, episodes: int, codec: str) -> dict:
     return {
         "task": task,
         "codec": codec,
+        "hand_visual": hand_visual,
         "episodes": episodes,
         "sim_seconds": round(sim_seconds, 2),
         "wall_seconds": round(wall, 2),
@@ -130,6 +135,8 @@ def main() -> None:
     parser.add_argument("--task", default="push", help="a task name, or 'all'")
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--codec", default="h264", help="h264 (vtdata default) or libsvtav1 (LeRobot default)")
+    parser.add_argument("--hand-visual", nargs="+", default=["hull"], choices=VISUALS,
+                        help="ways of drawing the hand to compare, each on the same episodes (the first is the baseline)")  # fmt: skip
     parser.add_argument("--workers", type=int, nargs="+", help="worker counts to compare (vtdata record --workers)")
     parser.add_argument("--pin-first", action="store_true", help="run the first worker count pinned to one core")
     parser.add_argument("--unpinned", action="store_true", help="also run each count > 1 with --no-pin-workers")
@@ -148,18 +155,31 @@ def main() -> None:
         return
     results = []
     for task in tasks:
-        figures = bench_task(task, args.episodes, args.codec)
-        results.append(figures)
-        wall = figures["wall_seconds"]
-        print(f"== {task}: {figures['episodes']} episodes, {figures['sim_seconds']} s simulated")
-        for key, value in figures["split_s"].items():
-            print(f"{key:>18}: {value:7.3f} s  ({100 * value / wall:5.1f} %)")
-        print(
-            f"real-time factor: {figures['real_time_factor']:.3f}x (sim only {figures['sim_only_real_time_factor']:.2f}x); "
-            f"start-up (model compile, LeRobot import; not in the factor): {figures['startup_s']:.1f} s"
-        )
-    summary = {r["task"]: r["real_time_factor"] for r in results}
+        for visual in args.hand_visual:
+            figures = bench_task(task, args.episodes, args.codec, visual)
+            results.append(figures)
+            _print_task(figures)
+            base = next(r for r in results if r["task"] == task)
+            if base is not figures:
+                ratio = figures["real_time_factor"] / base["real_time_factor"]
+                render = figures["split_s"]["render"] / max(base["split_s"]["render"], 1e-9)
+                print(f"hand {visual} against hand {base['hand_visual']}: real-time factor {ratio:.2f}x, "
+                      f"render time {render:.2f}x")  # fmt: skip
+    summary = {f"{r['task']} (hand {r['hand_visual']})": r["real_time_factor"] for r in results}
     print(json.dumps({"real_time_factor_per_task": summary, "tasks": results}))
+
+
+def _print_task(figures: dict) -> None:
+    task, wall = figures["task"], figures["wall_seconds"]
+    print(
+        f"== {task} (hand {figures['hand_visual']}): {figures['episodes']} episodes, {figures['sim_seconds']} s simulated"
+    )
+    for key, value in figures["split_s"].items():
+        print(f"{key:>18}: {value:7.3f} s  ({100 * value / wall:5.1f} %)")
+    print(
+        f"real-time factor: {figures['real_time_factor']:.3f}x (sim only {figures['sim_only_real_time_factor']:.2f}x); "
+        f"start-up (model compile, LeRobot import; not in the factor): {figures['startup_s']:.1f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -127,7 +127,7 @@ class SimEnv:
         self.config = config if config is not None else EnvConfig()
         cfg = self.config
         self.task = load(task) if isinstance(task, str) else task
-        spec = rb.build_robot_spec(cfg.menagerie_root, cfg.arm_visual)
+        spec = rb.build_robot_spec(cfg.menagerie_root, cfg.arm_visual, cfg.hand_visual)
         add_workspace(spec, cfg.camera_pos, cfg.camera_target)
         spec.option.timestep = cfg.sim_dt
         self.task.build(spec)

@@ -10,6 +10,8 @@ from teleop.config import require
 from teleop.ik_config import IKConfig
 from teleop.tactile.config import TactileConfig
 
+VISUALS = ("hull", "mesh")  # how the camera shows the arm and the hand (teleop.visuals)
+
 
 @dataclass
 class EnvConfig:
@@ -32,7 +34,11 @@ class EnvConfig:
         render_tactile: Render tactile images (off: wrenches only, no rays cast).
         proprio_rate: Joint and wrist samples per second between frames, for raw logs (0: none;
             at most the physics rate) [Hz].
-        arm_visual: How the camera shows the Panda: ``"hull"`` (fast) or ``"mesh"`` (detailed).
+        arm_visual: How the camera shows the Panda: ``"hull"`` (its collision hulls, ~2k faces: fast)
+            or ``"mesh"`` (its visual meshes, ~130k faces); see teleop.visuals.
+        hand_visual: How the camera shows the Allegro hand: ``"hull"`` (each visual mesh's convex
+            hull, ~7k faces: about half the render time of a frame on a CPU renderer) or ``"mesh"``
+            (~25k faces; what datasets recorded before 2026-12-21 show, and what they read back as).
         menagerie_root: Optional Menagerie-shaped folder; ``None`` loads through mujoco_menagerie.
     """
 
@@ -49,6 +55,7 @@ class EnvConfig:
     render_tactile: bool = True
     proprio_rate: float = 0.0
     arm_visual: str = "hull"
+    hand_visual: str = "hull"
     menagerie_root: Path | None = None
     tactile: TactileConfig = field(default_factory=TactileConfig)
     ik: IKConfig = field(default_factory=IKConfig)
@@ -67,6 +74,9 @@ class EnvConfig:
             )
             setattr(self, name, tuple(float(v) for v in value))
         require(self.camera_pos != self.camera_target, "camera_pos and camera_target must differ")
+        for name in ("arm_visual", "hand_visual"):
+            value = getattr(self, name)
+            require(value in VISUALS, f"{name} must be one of {', '.join(VISUALS)}, got {value!r}")
         require(self.hand_close_time > 0, "hand_close_time must be > 0 [s]")
         ctrl_rate = 1.0 / self.ctrl_dt
         require(

@@ -18,7 +18,7 @@ class RobotKinematics:
     """
 
     def __init__(self, menagerie_root: Path | None = None) -> None:
-        self.model = rb.build_robot_spec(menagerie_root).compile()
+        self.model = rb.build_robot_spec(menagerie_root, hand_visual="mesh").compile()  # frames only: no hulls
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._arm = np.array([m.jnt_qposadr[m.joint(j).id] for j in rb.ARM_JOINTS])

@@ -14,8 +14,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from teleop.errors import InvalidName, ModelNotFound
+from teleop.errors import ModelNotFound
 from teleop.names import ARM_JOINTS, FINGER_CODES, FINGERS, HAND_JOINTS, HAND_PREFIX, PALM_SITE
+from teleop.visuals import arm_hulls_as_visuals, check_visual, hand_hulls_as_visuals
 
 __all__ = ["ARM_JOINTS", "FINGERS", "HAND_JOINTS", "HAND_PREFIX", "PALM_SITE", "Fingertip", "build_robot_spec"]
 
@@ -85,10 +86,9 @@ def _load_spec(robot: str, entry: str, root: Path | None) -> mujoco.MjSpec:
         ) from exc
 
 
-ARM_VISUALS = ("hull", "mesh")
-
-
-def build_robot_spec(menagerie_root: Path | None = None, arm_visual: str = "hull") -> mujoco.MjSpec:
+def build_robot_spec(
+    menagerie_root: Path | None = None, arm_visual: str = "hull", hand_visual: str = "hull"
+) -> mujoco.MjSpec:
     """Panda (no gripper) + Allegro right hand, with a palm site and four tactile sites.
 
     Args:
@@ -96,16 +96,20 @@ def build_robot_spec(menagerie_root: Path | None = None, arm_visual: str = "hull
         arm_visual: ``"mesh"`` renders the Panda's detailed visual meshes (~130k faces, ~30 ms a
             320x192 frame on a CPU renderer); ``"hull"`` renders its convex collision hulls
             (~2k faces, ~3 ms), which is what recording uses by default.
+        hand_visual: ``"mesh"`` renders the Allegro's visual meshes (~25k faces), ``"hull"`` each
+            one's convex hull (~7k faces; the default), see :mod:`teleop.visuals`.
 
     Returns:
         An uncompiled spec; the caller adds the scene and compiles.
     """
-    if arm_visual not in ARM_VISUALS:
-        raise InvalidName("arm visual", arm_visual, ARM_VISUALS)
+    check_visual("arm visual", arm_visual)
+    check_visual("hand visual", hand_visual)
     arm = _load_spec("franka_emika_panda", "panda_nohand", menagerie_root)
     if arm_visual == "hull":
-        _use_hulls_as_visuals(arm)
+        arm_hulls_as_visuals(arm)
     hand = _load_spec("wonik_allegro", "right_hand", menagerie_root)
+    if hand_visual == "hull":
+        hand_hulls_as_visuals(hand)
     hand.option.cone = arm.option.cone  # avoid the harmless attach conflict warning
     hand.body("palm").pos[:] = (0.0, 0.0, PALM_OFFSET)
     for actuator in hand.actuators:
@@ -133,33 +137,9 @@ def build_robot_spec(menagerie_root: Path | None = None, arm_visual: str = "hull
     return arm
 
 
-def _use_hulls_as_visuals(arm: mujoco.MjSpec) -> None:
-    """Replace the arm's visual meshes with copies of its collision hulls (visual only)."""
-    visuals = [g for g in arm.geoms if g.group == 2]
-    hulls = [g for g in arm.geoms if g.group == 3 and g.type == mujoco.mjtGeom.mjGEOM_MESH]
-    for geom in visuals:
-        arm.delete(geom)
-    arm.add_material(name="hull_white", rgba=[0.92, 0.92, 0.92, 1.0], specular=0.3)
-    arm.add_material(name="hull_dark", rgba=[0.25, 0.25, 0.27, 1.0], specular=0.3)
-    for geom in hulls:
-        body = geom.parent
-        dark = body.name in ("link7",)
-        body.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname=geom.meshname,
-            pos=geom.pos,
-            quat=geom.quat,
-            contype=0,
-            conaffinity=0,
-            group=2,
-            density=0,
-            material="hull_dark" if dark else "hull_white",
-        )
-
-
 def build_ik_spec(menagerie_root: Path | None = None) -> mujoco.MjSpec:
     """The arm alone with the palm site rigidly placed where the hand puts it (7 DoF IK model)."""
-    full = build_robot_spec(menagerie_root).compile()
+    full = build_robot_spec(menagerie_root, hand_visual="mesh").compile()  # poses only: no hulls needed
     data = mujoco.MjData(full)
     mujoco.mj_kinematics(full, data)
     flange = full.site("attachment_site").id

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -173,3 +174,34 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     rack = by["hand-goal-scale-task", "rack_plate", "oracle"]
     assert (rack["successes"], rack["trials"], rack["finished"]) == (2, 3, False) and "against" not in rack
     assert "2/3 (0.67" in table and "running" in table and "not run" in table
+
+
+def test_every_recording_of_a_study_takes_the_settings_of_its_first(tmp_path, monkeypatch):
+    """A study folder begun before a default changed (the hand drawn as meshes) records its held-out task
+    and resumed tasks as it began, so one encoder sees one scene; a new folder takes today's defaults."""
+    import vtdata.collect.record
+    import vtdata.dataset.reader
+    from teleop.env_config import EnvConfig
+    from vtdata.eval.study import Study, StudyConfig
+
+    began = EnvConfig(hand_visual="mesh")
+    recorded = {"press_button"}
+
+    class Dataset:
+        def __init__(self, root):
+            self.total_episodes = 40 if root.name in recorded else 0
+
+        def env_config(self, **overrides):
+            return dataclasses.replace(began, **overrides)
+
+    seen = []
+    monkeypatch.setattr(vtdata.dataset.reader, "is_dataset", lambda root: root.name in recorded)
+    monkeypatch.setattr(vtdata.dataset.reader, "VtDataset", Dataset)
+    monkeypatch.setattr(vtdata.collect.record, "record", lambda cfg, env=None, **k: seen.append((cfg.task, env)))
+    study = Study(StudyConfig(out=tmp_path), progress=False)
+    assert not study._record("press_button", 40)  # done
+    assert study._record("rack_plate", 20)
+    assert seen == [("rack_plate", began)] and seen[0][1].hand_visual == "mesh"
+    recorded.clear()
+    assert study._record("push", 40)
+    assert seen[-1] == ("push", None)  # nothing recorded yet: the defaults

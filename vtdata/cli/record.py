@@ -23,7 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tactile-size", type=tactile_size, default=None, help=f"tactile image HEIGHTxWIDTH [px] (default: {size})"
     )
-    add_fields(parser, EnvConfig, ["tactile_rate", "proprio_rate", "camera_pos", "camera_target"])
+    add_fields(
+        parser, EnvConfig, ["tactile_rate", "proprio_rate", "camera_pos", "camera_target", "arm_visual", "hand_visual"]
+    )
     add_exist_options(parser)
     parser.set_defaults(run=run)
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from tqdm import tqdm
 
+from teleop.env_config import VISUALS
 from vtdata.dataset import schema
 from vtdata.dataset.codecs import VIDEO_CODECS
 from vtdata.dataset.reader import VtDataset
@@ -46,6 +47,7 @@ class ReplayConfig:
         camera_hw: Scene camera (height, width) of the re-recording [px] (default: as recorded).
         tactile_hw: Tactile image (height, width) of the re-recording [px] (default: as recorded).
         arm_visual: How the re-recording's camera shows the arm, hull or mesh (default: as recorded).
+        hand_visual: How the re-recording's camera shows the hand, hull or mesh (default: as recorded).
         codec: Video codec of the re-recording.
     """
 
@@ -56,7 +58,8 @@ class ReplayConfig:
     exist: str = field(default="error", metadata={"choices": EXIST})
     camera_hw: tuple[int, int] | None = None
     tactile_hw: tuple[int, int] | None = None
-    arm_visual: str | None = field(default=None, metadata={"choices": ("hull", "mesh")})
+    arm_visual: str | None = field(default=None, metadata={"choices": VISUALS})
+    hand_visual: str | None = field(default=None, metadata={"choices": VISUALS})
     codec: str = field(default="h264", metadata={"choices": VIDEO_CODECS})
 
     def __post_init__(self) -> None:
@@ -70,17 +73,21 @@ class ReplayConfig:
             raise VtdataError(f"--exist must be one of {', '.join(EXIST)}, got {self.exist!r}")
         if self.codec not in VIDEO_CODECS:
             raise VtdataError(f"Unknown --codec {self.codec!r}. Available codecs: {', '.join(VIDEO_CODECS)}")
-        if self.arm_visual not in (None, "hull", "mesh"):
-            raise VtdataError(f"--arm-visual must be hull or mesh, got {self.arm_visual!r}")
+        for name in ("arm_visual", "hand_visual"):
+            if getattr(self, name) not in (None, *VISUALS):
+                flag = name.replace("_", "-")
+                raise VtdataError(f"--{flag} must be one of {', '.join(VISUALS)}, got {getattr(self, name)!r}")
         for name in ("camera_hw", "tactile_hw"):
             value = getattr(self, name)
             if value is not None:
                 if len(value) != 2 or min(int(v) for v in value) < 8:
                     raise VtdataError(f"--{name.replace('_', '-')} takes a height and a width >= 8 [px], got {value}")
                 setattr(self, name, (int(value[0]), int(value[1])))
-        rerender = (self.camera_hw, self.tactile_hw, self.arm_visual)
+        rerender = (self.camera_hw, self.tactile_hw, self.arm_visual, self.hand_visual)
         if self.out is None and any(v is not None for v in rerender):
-            raise VtdataError("--camera-hw, --tactile-hw and --arm-visual set a re-recording: give --out too")
+            raise VtdataError(
+                "--camera-hw, --tactile-hw, --arm-visual and --hand-visual set a re-recording: give --out too"
+            )
         if self.out is not None and self.out.resolve() == self.dataset.resolve():
             raise VtdataError(f"--out {self.out} is the replayed dataset itself: give another folder")
 
@@ -223,8 +230,9 @@ def _resized(env_cfg: EnvConfig, config: ReplayConfig) -> EnvConfig:
     changes: dict = {}
     if config.camera_hw is not None:
         changes.update(camera_height=int(config.camera_hw[0]), camera_width=int(config.camera_hw[1]))
-    if config.arm_visual is not None:
-        changes["arm_visual"] = config.arm_visual
+    for name in ("arm_visual", "hand_visual"):
+        if getattr(config, name) is not None:
+            changes[name] = getattr(config, name)
     if config.tactile_hw is not None:
         changes["tactile"] = dataclasses.replace(
             env_cfg.tactile, height=int(config.tactile_hw[0]), width=int(config.tactile_hw[1])

@@ -22,7 +22,7 @@ from teleop.config import from_dict
 from teleop.env_config import EnvConfig
 from teleop.errors import InvalidConfig
 from vtdata.dataset import schema
-from vtdata.dataset.spec import RecordingInfo, RecordingSpec, decode_png
+from vtdata.dataset.spec import RecordingInfo, RecordingSpec, decode_png, recorded_env
 from vtdata.errors import SchemaMismatch, VtdataError
 
 logger = logging.getLogger(__name__)
@@ -49,7 +49,7 @@ def legacy_recording(
     env = None
     if info.get("source", "sim") == "sim":
         try:
-            env = from_dict(EnvConfig, dict(info.get("env_config", {})))
+            env = from_dict(EnvConfig, recorded_env(info.get("env_config", {})))
         except (InvalidConfig, TypeError) as exc:
             raise SchemaMismatch(f"the recording's simulation settings are not understood: {exc}") from None
     codec = "h264"

@@ -262,7 +262,10 @@ class Recorder:
             )
         problems = spec_problems(dataset.spec, self.spec)
         if problems:
-            raise SchemaMismatch(f"Cannot resume {self.root}: " + "; ".join(problems))
+            hint = ""
+            if any(p.startswith("recording env.") for p in problems):
+                hint = " (record with the dataset's simulation settings: the flags of those names, e.g. --hand-visual mesh)"
+            raise SchemaMismatch(f"Cannot resume {self.root}: " + "; ".join(problems) + hint)
 
     def begin_episode(self) -> None:
         """Open a write session for the next episode."""

@@ -78,14 +78,27 @@ class RecordingInfo:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> RecordingInfo:
+        values = dict(values)
+        if isinstance(values.get("env"), Mapping):
+            values["env"] = recorded_env(values["env"])
         try:
-            return from_dict(cls, dict(values))
+            return from_dict(cls, values)
         except (InvalidConfig, TypeError) as exc:
             raise SchemaMismatch(f"invalid vtdata recording description: {exc}") from None
 
     def differences(self, other: RecordingInfo) -> list[str]:
         """``name: this -> other`` for every setting that differs (nested settings by dotted name)."""
         return _diff(self.to_dict(), other.to_dict(), "")
+
+
+# Simulation settings added after datasets had been recorded without them, with the value those
+# datasets were made with (a missing setting must not read as today's default).
+RECORDED_BEFORE: dict[str, Any] = {"hand_visual": "mesh"}
+
+
+def recorded_env(values: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored ``EnvConfig`` dict with the settings it predates filled in as it was recorded."""
+    return {**RECORDED_BEFORE, **values}
 
 
 def _diff(a: Any, b: Any, path: str) -> list[str]:

@@ -24,6 +24,7 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from teleop.env_config import EnvConfig
 from vtdata.errors import VtdataError
 from vtdata.eval.stage_times import StageClock, StageTimes
 
@@ -228,8 +229,19 @@ class Study:
             return False
         exist = "resume" if have else ("overwrite" if root.exists() else "error")
         cfg = RecordConfig(task=task, episodes=episodes - have, out=root, seed=self.cfg.seed, failure_rate=self.cfg.failure_rate, exist=exist, max_seconds=40.0, workers=self.cfg.workers)  # fmt: skip
-        record(cfg, progress=self.progress)
+        record(cfg, self._recorded_env(), progress=self.progress)
         return True
+
+    def _recorded_env(self) -> EnvConfig | None:
+        """The simulation settings of the study's first recording (None before it: the defaults), so
+        every task of one study, the held-out one and resumed recordings too, shows the same scene even
+        where a later release changed a default (e.g. ``hand_visual``)."""
+        from vtdata.dataset.reader import VtDataset, is_dataset
+
+        for task in [*self.cfg.tasks, self.cfg.held_out]:
+            if is_dataset(self.data(task)):
+                return VtDataset(self.data(task)).env_config(menagerie_root=None)
+        return None
 
     def stage_record(self) -> bool:
         return any([self._record(t, self.cfg.episodes) for t in self.cfg.tasks])
