@@ -46,3 +46,20 @@ def test_image_stats_of_float_batches_take_lerobots_path() -> None:
         theirs.update(batch)
     for key, value in theirs.get_statistics().items():
         np.testing.assert_array_equal(ours.get_statistics()[key], value, err_msg=key)
+
+
+@pytest.mark.parametrize("shape", [(192, 320), (256, 257), (257, 257)])  # a camera frame; the last exact; past it
+def test_image_stats_of_full_frames_equal_lerobots_bit_for_bit(shape: tuple[int, int]) -> None:
+    rng = np.random.default_rng(5)
+    ours, theirs = ImageQuantileStats(), RunningQuantileStats()
+    for value in (255, 254, None, None):  # the largest sums first: where a float32 sum could round
+        frame = (
+            rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
+            if value is None
+            else np.full((*shape, 3), value, np.uint8)
+        )
+        frame[0, 0] = (0, 128, 255)
+        ours.update(frame.reshape(-1, 3))
+        theirs.update(frame.reshape(-1, 3))
+        for key, expected in theirs.get_statistics().items():
+            np.testing.assert_array_equal(ours.get_statistics()[key], expected, err_msg=key)

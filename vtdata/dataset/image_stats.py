@@ -11,8 +11,9 @@ the old histogram in a Python loop over its 5000 bins.
 compares every field against LeRobot's class): pixels are integers 0-255, so a frame's channel
 histogram is the 256-value ``np.bincount`` with each value's count added to the bin that
 ``np.histogram`` would put it in (min and max are read off the same counts); and the re-binning is
-one ``np.searchsorted`` and ``np.add.at`` over the occupied bins, in the loop's order. The means are
-LeRobot's own ``np.mean`` calls.
+one ``np.searchsorted`` and ``np.add.at`` over the occupied bins, in the loop's order. The mean of the
+squares is LeRobot's own ``np.mean`` call; the mean is read off the same counts, which is exact for frames of
+up to 65,793 pixels (a 192 x 320 camera frame has 61,440), and ``np.mean`` beyond.
 """
 
 from __future__ import annotations
@@ -21,6 +22,17 @@ import numpy as np
 from lerobot.datasets.compute_stats import RunningQuantileStats
 
 PIXEL_VALUES = np.arange(256, dtype=np.float32).astype(np.float64)  # what np.histogram compares with the edges
+# Up to this many pixels per channel, every partial sum of their float32 values is an integer below 2**24,
+# so float32 summation in any order is exact and the sum can be read off the value counts
+EXACT_SUM_PIXELS = (2**24 - 1) // 255
+
+
+def _exact_mean(counts: np.ndarray, n: int) -> np.ndarray:
+    """``np.mean(values, axis=0)`` of ``n`` float32 pixel values per channel from their value counts
+    ``(C, 256)``, bit for bit: the float32 sum is exact (``n <= EXACT_SUM_PIXELS``), and the division is
+    the one ``np.mean`` does (a float32 array by an ``intp`` count, computed in float64, cast back)."""
+    total = (counts.astype(np.int64) @ np.arange(256, dtype=np.int64)).astype(np.float32)  # (C,)
+    return np.true_divide(total, np.intp(n), out=total, casting="unsafe")
 
 
 class ImageQuantileStats(RunningQuantileStats):
@@ -42,7 +54,7 @@ class ImageQuantileStats(RunningQuantileStats):
         batch_max = np.array([np.flatnonzero(row)[-1] for row in occupied], dtype=np.float32)
         values = pixels.astype(np.float32)
         num_elements, vector_length = values.shape
-        batch_mean = np.mean(values, axis=0)
+        batch_mean = _exact_mean(counts, num_elements) if num_elements <= EXACT_SUM_PIXELS else np.mean(values, axis=0)
         batch_mean_of_squares = np.mean(values**2, axis=0)
         if self._count == 0:
             self._mean = batch_mean.copy()
