@@ -49,10 +49,11 @@ def test_the_hull_hand_has_a_third_of_the_faces_and_each_link_keeps_its_extent(h
     assert boxes[0].keys() == boxes[1].keys()
     for body, box in boxes[0].items():  # a hull has the same extreme points as its mesh
         np.testing.assert_allclose(boxes[1][body], box, atol=1e-5, err_msg=body)
-    colour = {
-        m.body(m.geom_bodyid[g]).name: (m.geom_matid[g], tuple(m.geom_rgba[g])) for m, gs in ((mesh, a),) for g in gs
-    }
-    assert colour == {hull.body(hull.geom_bodyid[g]).name: (hull.geom_matid[g], tuple(hull.geom_rgba[g])) for g in b}
+
+    def colours(m: mujoco.MjModel, geoms: list[int]) -> dict[str, tuple]:
+        return {m.body(m.geom_bodyid[g]).name: (m.geom_matid[g], tuple(m.geom_rgba[g])) for g in geoms}
+
+    assert colours(mesh, a) == colours(hull, b)  # each link keeps its material and colour
 
 
 def test_the_hull_hand_leaves_collisions_and_masses_alone(hand_models):

@@ -161,10 +161,14 @@ class Study:
     def __init__(self, config: StudyConfig, progress: bool = True) -> None:
         self.cfg, self.progress = config, progress
         self.out = config.out
-        self.timings_path = self.out / "stages.json"
-        self.times = StageTimes(self.timings_path)
+        self.times = StageTimes(self.out / "stages.json")
 
     # --- paths ------------------------------------------------------------------------------------
+    @property
+    def timings_path(self) -> Path:
+        """``stages.json``: each stage's wall time (see :mod:`vtdata.eval.stage_times`)."""
+        return self.times.path
+
     def data(self, task: str) -> Path:
         return self.out / "data" / task
 
