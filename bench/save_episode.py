@@ -6,9 +6,11 @@ Simulates one success-mode episode of the task with the full sensor suite, keeps
 the same frames into fresh datasets, alternating two ways: ``lerobot`` (LeRobot's
 ``RunningQuantileStats`` for the video streams' image statistics and its ``embed_images`` pass over the
 episode table) and ``vtdata`` (``ImageQuantileStats`` and the pass skipped when no feature is an image,
-``vtdata.dataset.encoding``). Everything else (x264, Parquet, metadata, finalize) is the same. Prints the
-best and median time of each with the ratio, checks that both wrote the same per-episode statistics, and,
-as its last line, one JSON object with the figures.
+``vtdata.dataset.encoding``); and ``vtdata-np.mean`` (vtdata's with the image statistics' mean of squares
+through ``np.mean``, the code before ``image_stats._sequential_mean_of_squares``). Everything else (x264,
+Parquet, metadata, finalize) is the same. Prints the best and median time of each with its ratio to
+``vtdata``, checks that all wrote the same per-episode statistics, and, as its last line, one JSON object
+with the figures.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from teleop import demos
 from teleop.env import SimEnv
 from vtdata.collect.record import episode_seed, recording_spec, run_episode
-from vtdata.dataset import encoding
+from vtdata.dataset import encoding, image_stats
 from vtdata.dataset.recorder import Recorder
 
 
@@ -46,6 +48,16 @@ def lerobots_way(on: bool) -> None:
 
 ORIGINAL_STATS = encoding.ImageQuantileStats
 ORIGINAL_SAVE = encoding.VtdataLeRobotDataset.save_episode
+ORIGINAL_SQUARES = image_stats._sequential_mean_of_squares
+
+
+def numpy_mean_of_squares(on: bool) -> None:
+    """Switch the image statistics' mean of squares to ``np.mean`` over the ``(N, C)`` rows (or back)."""
+
+    def with_numpy(planes: np.ndarray) -> np.ndarray:
+        return np.mean(planes.T.astype(np.float32, order="C") ** 2, axis=0)
+
+    image_stats._sequential_mean_of_squares = with_numpy if on else ORIGINAL_SQUARES
 
 
 def episode_stats(root: Path) -> dict[str, np.ndarray]:
@@ -70,11 +82,12 @@ def main() -> None:
     recorder.close()
     env.close()
 
-    times: dict[str, list[float]] = {"lerobot": [], "vtdata": []}
+    times: dict[str, list[float]] = {"lerobot": [], "vtdata-np.mean": [], "vtdata": []}
     roots: dict[str, Path] = {}
     for repeat in range(args.repeats):
         for way in times:
             lerobots_way(way == "lerobot")
+            numpy_mean_of_squares(way == "vtdata-np.mean")
             root = scratch / f"{way}{repeat}"
             with Recorder(root, spec) as rec:
                 rec._pending = list(frames)
@@ -83,21 +96,28 @@ def main() -> None:
                 times[way].append(time.perf_counter() - start)
             roots[way] = root
     lerobots_way(False)
+    numpy_mean_of_squares(False)
 
-    a, b = episode_stats(roots["lerobot"]), episode_stats(roots["vtdata"])
-    same = a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    written = {way: episode_stats(root) for way, root in roots.items()}
+    a = written["vtdata"]
+    same = all(b.keys() == a.keys() and all(np.array_equal(a[k], b[k]) for k in a) for b in written.values())
     figures = {
         "task": args.task,
         "frames": len(frames),
         "simulated_s": round(last.time, 2),
         **{f"{way}_best_s": round(min(t), 3) for way, t in times.items()},
         **{f"{way}_median_s": round(statistics.median(t), 3) for way, t in times.items()},
-        "speedup_best": round(min(times["lerobot"]) / min(times["vtdata"]), 2),
+        **{
+            f"vtdata_over_{way}_best": round(min(times["vtdata"]) / min(t), 2)
+            for way, t in times.items()
+            if way != "vtdata"
+        },
         "same_episode_stats": same,
     }
     for way, t in times.items():
-        print(f"{way:8s} save_episode best {min(t):.3f} s, median {statistics.median(t):.3f} s ({len(t)} runs)")
-    print(f"ratio (best): {figures['speedup_best']}x; same per-episode statistics: {same}")
+        ratio = f", vtdata / {way} {min(times['vtdata']) / min(t):.2f}x" if way != "vtdata" else ""
+        print(f"{way:14s} save_episode best {min(t):.3f} s, median {statistics.median(t):.3f} s ({len(t)} runs){ratio}")
+    print(f"same per-episode statistics: {same}")
     print(json.dumps(figures))
     shutil.rmtree(scratch, ignore_errors=True)
 

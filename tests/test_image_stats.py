@@ -63,3 +63,28 @@ def test_image_stats_of_full_frames_equal_lerobots_bit_for_bit(shape: tuple[int,
         theirs.update(frame.reshape(-1, 3))
         for key, expected in theirs.get_statistics().items():
             np.testing.assert_array_equal(ours.get_statistics()[key], expected, err_msg=key)
+
+
+def _layout(kind: str, rng: np.random.Generator) -> np.ndarray:
+    """A batch of pixels (N, C) in one memory layout: the mean of squares' two paths and their boundary."""
+    n = int(rng.integers(40_000, 70_000))  # float32 sums of squares that round
+    if kind == "gray":  # one channel: NumPy's mean sums pairwise
+        return rng.integers(0, 256, (n, 1), dtype=np.uint8)
+    if kind == "fortran":  # channels contiguous: pairwise again
+        return np.asfortranarray(rng.integers(0, 256, (n, 3), dtype=np.uint8))
+    if kind == "strided":  # every other channel of a wider array: a view, not C-contiguous
+        return rng.integers(0, 256, (n, 6), dtype=np.uint8)[:, ::2]
+    channels = {"rgb": 3, "two": 2, "rgba": 4}[kind]
+    return np.clip(rng.normal(200, 60, (n, channels)), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("kind", ["rgb", "two", "rgba", "gray", "fortran", "strided"])
+def test_image_stats_of_every_layout_equal_lerobots_bit_for_bit(kind: str) -> None:
+    rng = np.random.default_rng(6)
+    ours, theirs = ImageQuantileStats(), RunningQuantileStats()
+    for _ in range(3):
+        batch = _layout(kind, rng)
+        ours.update(batch)
+        theirs.update(batch)
+        for key, expected in theirs.get_statistics().items():
+            np.testing.assert_array_equal(ours.get_statistics()[key], expected, err_msg=key)

@@ -11,9 +11,13 @@ the old histogram in a Python loop over its 5000 bins.
 compares every field against LeRobot's class): pixels are integers 0-255, so a frame's channel
 histogram is the 256-value ``np.bincount`` with each value's count added to the bin that
 ``np.histogram`` would put it in (min and max are read off the same counts); and the re-binning is
-one ``np.searchsorted`` and ``np.add.at`` over the occupied bins, in the loop's order. The mean of the
-squares is LeRobot's own ``np.mean`` call; the mean is read off the same counts, which is exact for frames of
-up to 65,793 pixels (a 192 x 320 camera frame has 61,440), and ``np.mean`` beyond.
+one ``np.searchsorted`` and ``np.add.at`` over the occupied bins, in the loop's order. The mean is read
+off the same counts, which is exact for frames of up to 65,793 pixels (a 192 x 320 camera frame has
+61,440), and ``np.mean`` beyond. The mean of the squares is LeRobot's ``np.mean(values**2, axis=0)``
+summed in its own order: over the rows of a C-ordered ``(N, C)`` array with ``C > 1``, NumPy's reduction
+adds one row after another (its inner loop runs over the channels, so no pairwise summation), which a
+running sum along each channel's contiguous row (``np.add.accumulate``) repeats, float32 rounding and
+all, at a third of the time; other layouts take ``np.mean`` itself.
 """
 
 from __future__ import annotations
@@ -35,6 +39,17 @@ def _exact_mean(counts: np.ndarray, n: int) -> np.ndarray:
     return np.true_divide(total, np.intp(n), out=total, casting="unsafe")
 
 
+def _sequential_mean_of_squares(planes: np.ndarray) -> np.ndarray:
+    """``np.mean(values**2, axis=0)`` of the float32 values of a C-ordered ``(N, C)`` uint8 array with
+    ``C > 1``, bit for bit, from its channel planes ``(C, N)``: that reduction adds the rows in order, and
+    so does the running sum along each plane (the squares, at most 255**2, are exact in float32)."""
+    squares = planes.astype(np.float32)  # (C, N)
+    np.multiply(squares, squares, out=squares)
+    np.add.accumulate(squares, axis=1, out=squares)
+    total = squares[:, -1].copy()  # (C,)
+    return np.true_divide(total, np.intp(planes.shape[1]), out=total, casting="unsafe")
+
+
 class ImageQuantileStats(RunningQuantileStats):
     """``RunningQuantileStats`` for batches of 8-bit pixels, shaped ``(..., C)``.
 
@@ -48,14 +63,18 @@ class ImageQuantileStats(RunningQuantileStats):
             super().update(batch)
             return
         pixels = batch.reshape(-1, batch.shape[-1])  # (N, C)
-        counts = np.stack([np.bincount(pixels[:, i], minlength=256) for i in range(pixels.shape[1])])  # (C, 256)
+        num_elements, vector_length = pixels.shape
+        planes = np.ascontiguousarray(pixels.T)  # (C, N): each channel's pixels in one row
+        counts = np.stack([np.bincount(plane, minlength=256) for plane in planes])  # (C, 256)
         occupied = counts > 0
         batch_min = np.array([np.flatnonzero(row)[0] for row in occupied], dtype=np.float32)  # = np.min(batch, 0)
         batch_max = np.array([np.flatnonzero(row)[-1] for row in occupied], dtype=np.float32)
-        values = pixels.astype(np.float32)
-        num_elements, vector_length = values.shape
-        batch_mean = _exact_mean(counts, num_elements) if num_elements <= EXACT_SUM_PIXELS else np.mean(values, axis=0)
-        batch_mean_of_squares = np.mean(values**2, axis=0)
+        values = None if vector_length > 1 and pixels.flags.c_contiguous else pixels.astype(np.float32)
+        if num_elements <= EXACT_SUM_PIXELS:
+            batch_mean = _exact_mean(counts, num_elements)
+        else:
+            batch_mean = np.mean(pixels.astype(np.float32) if values is None else values, axis=0)
+        batch_mean_of_squares = _sequential_mean_of_squares(planes) if values is None else np.mean(values**2, axis=0)
         if self._count == 0:
             self._mean = batch_mean.copy()
             self._mean_of_squares = batch_mean_of_squares.copy()
