@@ -6,8 +6,9 @@ Simulates one success-mode episode of the task with the full sensor suite, keeps
 the same frames into fresh datasets, alternating two ways: ``lerobot`` (LeRobot's
 ``RunningQuantileStats`` for the video streams' image statistics and its ``embed_images`` pass over the
 episode table) and ``vtdata`` (``ImageQuantileStats`` and the pass skipped when no feature is an image,
-``vtdata.dataset.encoding``); and ``vtdata-np.mean`` (vtdata's with the image statistics' mean of squares
-through ``np.mean``, the code before ``image_stats._sequential_mean_of_squares``). Everything else (x264,
+``vtdata.dataset.encoding``); and ``vtdata-before`` (vtdata's as of 2026-12-20: the image statistics' mean
+of squares through ``np.mean``, before ``image_stats._sequential_mean_of_squares``, and the episode table
+hashed, before ``encoding.unhashed_tables``). Everything else (x264,
 Parquet, metadata, finalize) is the same. Prints the best and median time of each with its ratio to
 ``vtdata``, checks that all wrote the same per-episode statistics, and, as its last line, one JSON object
 with the figures.
@@ -16,6 +17,7 @@ with the figures.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -49,15 +51,18 @@ def lerobots_way(on: bool) -> None:
 ORIGINAL_STATS = encoding.ImageQuantileStats
 ORIGINAL_SAVE = encoding.VtdataLeRobotDataset.save_episode
 ORIGINAL_SQUARES = image_stats._sequential_mean_of_squares
+ORIGINAL_UNHASHED = encoding.unhashed_tables
 
 
-def numpy_mean_of_squares(on: bool) -> None:
-    """Switch the image statistics' mean of squares to ``np.mean`` over the ``(N, C)`` rows (or back)."""
+def previous_code(on: bool) -> None:
+    """Switch to the image statistics' mean of squares through ``np.mean`` over the ``(N, C)`` rows and
+    to hashed episode tables (or back)."""
 
     def with_numpy(planes: np.ndarray) -> np.ndarray:
         return np.mean(planes.T.astype(np.float32, order="C") ** 2, axis=0)
 
     image_stats._sequential_mean_of_squares = with_numpy if on else ORIGINAL_SQUARES
+    encoding.unhashed_tables = contextlib.nullcontext if on else ORIGINAL_UNHASHED
 
 
 def episode_stats(root: Path) -> dict[str, np.ndarray]:
@@ -82,12 +87,12 @@ def main() -> None:
     recorder.close()
     env.close()
 
-    times: dict[str, list[float]] = {"lerobot": [], "vtdata-np.mean": [], "vtdata": []}
+    times: dict[str, list[float]] = {"lerobot": [], "vtdata-before": [], "vtdata": []}
     roots: dict[str, Path] = {}
     for repeat in range(args.repeats):
         for way in times:
             lerobots_way(way == "lerobot")
-            numpy_mean_of_squares(way == "vtdata-np.mean")
+            previous_code(way == "vtdata-before")
             root = scratch / f"{way}{repeat}"
             with Recorder(root, spec) as rec:
                 rec._pending = list(frames)
@@ -96,7 +101,7 @@ def main() -> None:
                 times[way].append(time.perf_counter() - start)
             roots[way] = root
     lerobots_way(False)
-    numpy_mean_of_squares(False)
+    previous_code(False)
 
     written = {way: episode_stats(root) for way, root in roots.items()}
     a = written["vtdata"]

@@ -127,3 +127,74 @@ def test_skipping_the_image_embedding_pass_leaves_the_episode_table_as_it_was():
     # the features stored in the Parquet schema are the same; datasets.map only adds its cache key
     ours, theirs = (json.loads(t.schema.metadata[b"huggingface"]) for t in (skipped, embedded))
     assert theirs.pop("fingerprint") and ours == theirs
+
+
+def test_unhashed_tables_write_the_same_table_and_restore_the_hash():
+    import datasets
+    from datasets import arrow_dataset
+
+    from vtdata.dataset.encoding import unhashed_tables
+
+    rows = {"a": [1, 2, 3], "b": [[0.5, 1.5], [2.5, 3.5], [4.5, 5.5]], "phase": ["x", "y", "z"]}
+    hashed = datasets.Dataset.from_dict(rows, split="train")
+    with unhashed_tables():
+        first = datasets.Dataset.from_dict(rows, split="train")
+        second = datasets.Dataset.from_dict(rows, split="train")
+    assert arrow_dataset.generate_fingerprint.__name__ == "generate_fingerprint"  # restored
+    assert datasets.Dataset.from_dict(rows, split="train")._fingerprint == hashed._fingerprint  # hashed again
+    assert first._fingerprint != second._fingerprint != hashed._fingerprint  # random, not from the rows
+    tables = [d.with_format("arrow")[:] for d in (hashed, first)]
+    assert tables[0].equals(tables[1]) and tables[0].schema.metadata == tables[1].schema.metadata
+
+
+def test_a_saved_episode_table_is_the_same_unhashed(tmp_path):
+    """The Parquet an episode is saved to, through LeRobot's own writer with and without hashing."""
+    import contextlib
+
+    import pyarrow.parquet as pq
+    from datasets import arrow_dataset
+
+    from teleop.env_config import EnvConfig
+    from vtdata.dataset import RecordingInfo, RecordingSpec, schema
+    from vtdata.dataset import encoding as enc
+    from vtdata.dataset.recorder import Recorder
+
+    features = schema.build_features((32, 48), (24, 32), ["box.x"])
+    info = RecordingInfo("test", "test", ("box",), schema.FINGERS, env=EnvConfig())
+    tables, hashes, calls = [], {}, [0]
+    hashed = arrow_dataset.generate_fingerprint
+
+    def counting(dataset):
+        calls[0] += 1
+        return hashed(dataset)
+
+    for name, hook in (("hashed", contextlib.nullcontext), ("unhashed", enc.unhashed_tables)):
+        original = enc.unhashed_tables
+        enc.unhashed_tables = hook
+        try:
+            rec = Recorder(tmp_path / name, RecordingSpec(info, features))
+            rng = np.random.default_rng(0)
+            for _ in range(6):
+                frame = {
+                    schema.SCENE_KEY: rng.integers(0, 255, (32, 48, 3), dtype=np.uint8),
+                    schema.STATE_KEY: rng.normal(size=31).astype(np.float32),
+                    schema.FORCE_KEY: np.zeros(12, np.float32),
+                    schema.ENV_KEY: np.zeros(1, np.float32),
+                    schema.ACTION_KEY: np.zeros(8, np.float32),
+                    schema.SUCCESS_KEY: np.array([False]),
+                    schema.PHASE_KEY: "approach",
+                    "task": "test",
+                }
+                for finger in schema.FINGERS:
+                    frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
+                rec.add_frame(frame)
+            arrow_dataset.generate_fingerprint = counting
+            rec.save_episode(seed=7, mode="success", success=True)
+            rec.close()
+        finally:
+            arrow_dataset.generate_fingerprint = hashed
+            enc.unhashed_tables = original
+        tables.append(pq.read_table(next((tmp_path / name / "data").rglob("*.parquet"))))
+        hashes[name], calls[0] = calls[0], 0
+    assert hashes["hashed"] > 0 and hashes["unhashed"] == 0  # the episode table hashed only without the block
+    assert tables[0].equals(tables[1]) and tables[0].schema.metadata == tables[1].schema.metadata

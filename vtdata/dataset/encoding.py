@@ -173,15 +173,41 @@ def embedding_only_images() -> Iterator[None]:
         dataset_writer.embed_images = embed
 
 
+@contextlib.contextmanager
+def unhashed_tables() -> Iterator[None]:
+    """Within the block, a new Hugging Face ``datasets.Dataset`` gets a random fingerprint instead of
+    one hashed from its rows.
+
+    LeRobot's writer builds each episode's table with ``Dataset.from_dict``, which pickles the whole
+    table (through ``dill``) to hash it into the dataset's fingerprint, ``datasets``' cache key (0.1 s
+    for a 195-frame push episode here, a tenth of the episode's save). The writer only converts that
+    dataset back to an Arrow table and writes it, so the key is never read and the Parquet file is the
+    same (``tests/test_encoding.py``). Random fingerprints are what ``datasets`` itself falls back on
+    when a table cannot be hashed. Only where no feature is an image: ``embed_images``' ``map`` stamps
+    the fingerprint it derives into the table's schema metadata.
+    """
+    from datasets import arrow_dataset
+    from datasets.fingerprint import generate_random_fingerprint
+
+    hashed = arrow_dataset.generate_fingerprint
+    arrow_dataset.generate_fingerprint = lambda dataset: generate_random_fingerprint()
+    try:
+        yield
+    finally:
+        arrow_dataset.generate_fingerprint = hashed
+
+
 class VtdataLeRobotDataset(LeRobotDataset):
     """A ``LeRobotDataset`` whose ``streaming_encoding=True`` uses :class:`SequentialVideoEncoder`.
 
     Only the writer differs; what it writes is a plain LeRobot v3 dataset. ``save_episode`` skips the
-    image-embedding pass when no feature is an image (:func:`embedding_only_images`).
+    image-embedding pass and the hashing of the episode table when no feature is an image
+    (:func:`embedding_only_images`, :func:`unhashed_tables`).
     """
 
     def save_episode(self, episode_data: dict | None = None, parallel_encoding: bool = True) -> None:
-        with embedding_only_images():
+        images = any(feature["dtype"] == "image" for feature in self.meta.features.values())
+        with embedding_only_images(), contextlib.nullcontext() if images else unhashed_tables():
             super().save_episode(episode_data, parallel_encoding)
 
     @staticmethod
