@@ -80,6 +80,8 @@ class StudyConfig:
         touch_cost: The planners that feel (the oracle and VT-WM) plan with eval-plan's --cost
             latent+touch: the goal frame's fingertip contacts count in the cost. V-WM and the floors keep
             the latent cost, the only one they can score.
+        mpc: Replan after every executed 6 Hz step (eval-plan --mpc, a receding horizon) instead of
+            executing each CEM call's plan open loop, the paper's way.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -110,6 +112,7 @@ class StudyConfig:
     subgoal_every: float = 0.0
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     touch_cost: bool = False
+    mpc: bool = False
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -144,7 +147,7 @@ class StudyConfig:
 
 
 _OPTION_PART = re.compile(
-    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost"
+    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
 )
 
 
@@ -196,6 +199,8 @@ class Study:
             parts.append(f"scale-{c.action_scale}")
         if c.touch_cost:
             parts.append("touch-cost")
+        if c.mpc:
+            parts.append("mpc")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -352,7 +357,8 @@ class Study:
                         hand_constant=c.hand_constant)  # fmt: skip
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
-                             workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale)  # fmt: skip
+                             workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
+                             mpc=c.mpc)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
