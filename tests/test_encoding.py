@@ -15,6 +15,36 @@ def _frames(n=40, shape=(48, 64)):
     return [np.roll(base, 2 * i, axis=1) for i in range(n)]
 
 
+def _small_recorder(root, **options):
+    """A recorder of 32 x 48 scene and 24 x 32 tactile frames, one environment value."""
+    from teleop.env_config import EnvConfig
+    from vtdata.dataset import RecordingInfo, RecordingSpec, schema
+    from vtdata.dataset.recorder import Recorder
+
+    features = schema.build_features((32, 48), (24, 32), ["box.x"])
+    info = RecordingInfo("test", "test", ("box",), schema.FINGERS, env=EnvConfig())
+    return Recorder(root, RecordingSpec(info, features), **options)
+
+
+def _small_frame(rng, state=None):
+    """One frame for :func:`_small_recorder`: random images, the given state (zeros by default)."""
+    from vtdata.dataset import schema
+
+    frame = {
+        schema.SCENE_KEY: rng.integers(0, 255, (32, 48, 3), dtype=np.uint8),
+        schema.STATE_KEY: np.zeros(31, np.float32) if state is None else state,
+        schema.FORCE_KEY: np.zeros(12, np.float32),
+        schema.ENV_KEY: np.zeros(1, np.float32),
+        schema.ACTION_KEY: np.zeros(8, np.float32),
+        schema.SUCCESS_KEY: np.array([False]),
+        schema.PHASE_KEY: "approach",
+        "task": "test",
+    }
+    for finger in schema.FINGERS:
+        frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
+    return frame
+
+
 def _run(encoder, keys, frames, tmp_path):
     encoder.start_episode(video_keys=keys, temp_dir=tmp_path)
     for frame in frames:
@@ -61,29 +91,13 @@ def test_cancel_removes_temporaries(tmp_path):
 def test_every_recorder_mode_writes_a_loadable_dataset(tmp_path, options):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from teleop.env_config import EnvConfig
-    from vtdata.dataset import RecordingInfo, RecordingSpec, VtDataset, schema
-    from vtdata.dataset.recorder import Recorder
+    from vtdata.dataset import VtDataset, schema
 
-    features = schema.build_features((32, 48), (24, 32), ["box.x"])
-    info = RecordingInfo("test", "test", ("box",), schema.FINGERS, env=EnvConfig())
-    rec = Recorder(tmp_path / "ds", RecordingSpec(info, features), **options)
+    rec = _small_recorder(tmp_path / "ds", **options)
     rng = np.random.default_rng(0)
     for episode in range(2):
         for _ in range(12):
-            frame = {
-                schema.SCENE_KEY: rng.integers(0, 255, (32, 48, 3), dtype=np.uint8),
-                schema.STATE_KEY: np.zeros(31, np.float32),
-                schema.FORCE_KEY: np.zeros(12, np.float32),
-                schema.ENV_KEY: np.zeros(1, np.float32),
-                schema.ACTION_KEY: np.zeros(8, np.float32),
-                schema.SUCCESS_KEY: np.array([False]),
-                schema.PHASE_KEY: "approach",
-                "task": "test",
-            }
-            for finger in ("thumb", "index", "middle", "ring"):
-                frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
-            rec.add_frame(frame)
+            rec.add_frame(_small_frame(rng))
         rec.save_episode(seed=7 + episode, mode=("success", "hover")[episode], success=episode == 0)
     ds = LeRobotDataset("vtdata/ds", root=tmp_path / "ds", video_backend="pyav")
     assert ds.num_episodes == 2 and ds.num_frames == 24
@@ -154,13 +168,8 @@ def test_a_saved_episode_table_is_the_same_unhashed(tmp_path):
     import pyarrow.parquet as pq
     from datasets import arrow_dataset
 
-    from teleop.env_config import EnvConfig
-    from vtdata.dataset import RecordingInfo, RecordingSpec, schema
     from vtdata.dataset import encoding as enc
-    from vtdata.dataset.recorder import Recorder
 
-    features = schema.build_features((32, 48), (24, 32), ["box.x"])
-    info = RecordingInfo("test", "test", ("box",), schema.FINGERS, env=EnvConfig())
     tables, hashes, calls = [], {}, [0]
     hashed = arrow_dataset.generate_fingerprint
 
@@ -172,22 +181,10 @@ def test_a_saved_episode_table_is_the_same_unhashed(tmp_path):
         original = enc.unhashed_tables
         enc.unhashed_tables = hook
         try:
-            rec = Recorder(tmp_path / name, RecordingSpec(info, features))
+            rec = _small_recorder(tmp_path / name)
             rng = np.random.default_rng(0)
             for _ in range(6):
-                frame = {
-                    schema.SCENE_KEY: rng.integers(0, 255, (32, 48, 3), dtype=np.uint8),
-                    schema.STATE_KEY: rng.normal(size=31).astype(np.float32),
-                    schema.FORCE_KEY: np.zeros(12, np.float32),
-                    schema.ENV_KEY: np.zeros(1, np.float32),
-                    schema.ACTION_KEY: np.zeros(8, np.float32),
-                    schema.SUCCESS_KEY: np.array([False]),
-                    schema.PHASE_KEY: "approach",
-                    "task": "test",
-                }
-                for finger in schema.FINGERS:
-                    frame[schema.tactile_key(finger)] = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
-                rec.add_frame(frame)
+                rec.add_frame(_small_frame(rng, state=rng.normal(size=31).astype(np.float32)))
             arrow_dataset.generate_fingerprint = counting
             rec.save_episode(seed=7, mode="success", success=True)
             rec.close()
