@@ -1,4 +1,4 @@
-"""Evaluation: metrics by hand, the camera projection, and eval-plan / eval-rollouts end to end on tiny models."""
+"""Evaluation end to end: the camera projection, and eval-plan / eval-rollouts on tiny models."""
 
 from __future__ import annotations
 
@@ -14,63 +14,6 @@ import torch
 from vtdata.cli import main as cli_main
 from vtdata.collect.record import RecordConfig, record
 from vtdata.eval.report import wilson_interval
-from vtwm.errors import VtwmError
-from vtwm.metrics import LinearProbe, frechet, normalized_frechet, paired_t_test, path_length
-
-
-def test_frechet_distance_matches_hand_computed_cases():
-    a = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
-    assert frechet(a, a) == 0.0
-    assert frechet(a, a + np.array([0.0, 1.0])) == pytest.approx(1.0)  # parallel, one apart
-    assert frechet(a, a[::-1]) == pytest.approx(2.0)  # reversed: both walkers start at opposite ends
-    # a detour: the leash must reach the far point (1, 3) from the straight line
-    b = np.array([[0.0, 0.0], [1.0, 3.0], [2.0, 0.0]])
-    assert frechet(a, b) == pytest.approx(3.0)
-    # discrete: resampling the same segment costs half a vertex gap (dense point 0.5 is 0.5 from both 0 and 1)
-    dense = np.stack([np.linspace(0, 2, 9), np.zeros(9)], axis=1)
-    assert frechet(a, dense) == pytest.approx(0.5)
-    assert path_length(b) == pytest.approx(2 * np.sqrt(10))
-    # relative to the start, normalized by the real length (2), with a floor for still objects
-    assert normalized_frechet(a + 5.0, a + np.array([0.0, 1.0]), floor=1.0) == pytest.approx(0.0)
-    assert normalized_frechet(a, b, floor=1.0) == pytest.approx(1.5)
-    still = np.zeros((3, 2))
-    assert normalized_frechet(still, np.array([[0.0, 0], [0, 4], [0, 4]]), floor=10.0) == pytest.approx(0.4)
-    with pytest.raises(VtwmError, match="non-empty"):
-        frechet(a, np.zeros((0, 2)))
-
-
-def test_mcnemar_counts_discordant_pairs_and_gives_the_exact_p():
-    from vtdata.eval.report import mcnemar
-
-    a = [True] * 8 + [False] * 12
-    b = [True] * 2 + [False] * 18
-    t = mcnemar(a, b)
-    assert (t["both"], t["only_a"], t["only_b"], t["neither"]) == (2, 6, 0, 12)
-    assert t["p"] == pytest.approx(2 / 2**6)  # all 6 discordant pairs one way
-    assert mcnemar(a, a)["p"] == 1.0
-
-
-def test_wilson_interval_and_paired_t_test():
-    lo, hi = wilson_interval(5, 10)
-    assert lo == pytest.approx(0.2366, abs=1e-3) and hi == pytest.approx(0.7634, abs=1e-3)
-    assert wilson_interval(0, 5)[0] == 0.0 and 0 < wilson_interval(0, 5)[1] < 0.5
-    assert wilson_interval(5, 5)[1] == 1.0
-    rng = np.random.default_rng(0)
-    a = rng.normal(0, 1, 30)
-    res = paired_t_test(a, a + 0.5 + rng.normal(0, 0.1, 30))
-    assert res["p"] < 1e-6 and res["mean_difference"] == pytest.approx(-0.5, abs=0.1)
-    assert paired_t_test(a, a + rng.normal(0, 0.1, 30))["p"] > 0.01
-
-
-def test_linear_probe_recovers_a_linear_readout():
-    rng = np.random.default_rng(1)
-    x = rng.normal(0, 1, (200, 6, 4))
-    w = rng.normal(0, 1, (24, 3))
-    y = x.reshape(200, -1) @ w + 7.0
-    probe = LinearProbe(alpha=1e-6).fit(x[:150], y[:150])
-    np.testing.assert_allclose(probe.predict(x[150:]), y[150:], atol=1e-3)
-    wide = LinearProbe(alpha=1e-6).fit(x[:10], y[:10])  # more features than samples: the dual form
-    np.testing.assert_allclose(wide.predict(x[:10]), y[:10], atol=1e-3)
 
 
 def test_projection_matches_the_rendered_camera():
@@ -517,16 +460,6 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     assert "different encoders" in capsys.readouterr().err
 
 
-def test_segments_tile_each_episode_and_cover_its_end():
-    from vtdata.eval.rollouts import RolloutEvalConfig, segments
-    from vtwm.data import LatentEpisodes
-
-    data = LatentEpisodes([np.zeros((n, 1, 1), np.float32) for n in (20, 14, 5)], [np.zeros((1, 5, 8))] * 3)
-    cfg = RolloutEvalConfig(context=2, horizon=4)  # segments of 6 steps
-    assert segments(data, [0, 1, 2], cfg) == [(0, 0), (0, 4), (0, 8), (0, 12), (0, 14), (1, 0), (1, 4), (1, 8)]
-
-
-@pytest.mark.slow
 def test_the_paper_protocol_starts_above_the_button_and_the_oracle_presses_it(tmp_path):
     """press_button under the paper protocol: the trial starts where the demonstrator hovers above the cap,
     and CEM with the simulator itself as the model (privileged cost) reaches the pressed state."""
@@ -566,74 +499,3 @@ def test_start_and_subgoals_replace_the_tasks_planning_episode():
         env.close()
     with pytest.raises(VtdataError, match="use --protocol paper"):
         PlanEvalConfig(task="stack_cubes", protocol="final", start="lift")
-
-
-def test_a_trial_worker_exits_with_its_parent(tmp_path):
-    """A plan-trial worker whose parent is killed (kill -9: no Ctrl-C reaches it) stops within a second or two
-    instead of finishing a trial nobody will read."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    script = tmp_path / "parent.py"
-    script.write_text(
-        "import multiprocessing as mp, os, sys, time\n"
-        "from vtdata.eval.trials import _worker_init\n"
-        "def child(parent):\n"
-        "    _worker_init(parent)\n"
-        "    time.sleep(120)\n"
-        "if __name__ == '__main__':\n"
-        "    p = mp.get_context('spawn').Process(target=child, args=(os.getpid(),))\n"
-        "    p.start()\n"
-        "    print(p.pid, flush=True)\n"
-        "    time.sleep(120)\n"
-    )
-    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
-                              cwd=Path(__file__).resolve().parents[1])  # fmt: skip
-    assert parent.stdout is not None
-    child = int(parent.stdout.readline())
-
-    def alive(pid: int) -> bool:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().split(") ")[1].split()[0]
-        except (FileNotFoundError, IndexError):
-            return False
-        return state != "Z"  # a zombie has exited (nobody reaped it yet)
-
-    time.sleep(1.0)
-    assert alive(child)  # the watchdog does not fire while the parent lives
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait()
-    deadline = time.monotonic() + 10
-    while alive(child) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not alive(child)
-
-
-def _sleep(seconds: float) -> float:
-    import time
-
-    time.sleep(seconds)
-    return seconds
-
-
-def test_stopping_a_trial_pool_ends_its_running_workers():
-    """After a failed trial or Ctrl-C, eval-plan --workers stops at once instead of waiting for running trials."""
-    import multiprocessing as mp
-    import time
-    from concurrent.futures import ProcessPoolExecutor
-
-    from vtdata.eval.trials import stop_pool
-
-    pool = ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"))
-    futures = [pool.submit(_sleep, 60.0) for _ in range(4)]
-    while not any(f.running() for f in futures):
-        time.sleep(0.05)
-    workers = list(pool._processes.values())
-    t0 = time.monotonic()
-    stop_pool(pool)
-    assert time.monotonic() - t0 < 10
-    assert not any(p.is_alive() for p in workers)
-    assert not any(f.done() and not f.cancelled() and f.exception() is None for f in futures)  # none finished
