@@ -43,7 +43,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost and --mpc reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std and --bound reach every evaluation the study runs; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -77,6 +77,15 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     receding = Study(StudyConfig(out=tmp_path, action_scale="task", mpc=True), progress=False)
     assert receding._plan("push", "vt") and seen[-1].mpc and seen[-1].action_scale == "task"
     assert (tmp_path / "reports" / "plan-scale-task-mpc" / "push" / "vt.json").is_file()
+    # --init-std, --bound: CEM's spread and clip, in their own folder
+    assert all((c.cem.init_std, c.cem.bound) == (1.0, 2.0) for c in seen)
+    wide = Study(StudyConfig(out=tmp_path, action_scale="task", init_std=2.0, bound=4.0), progress=False)
+    assert wide._plan("push", "oracle") and (seen[-1].cem.init_std, seen[-1].cem.bound) == (2.0, 4.0)
+    assert (tmp_path / "reports" / "plan-scale-task-std-2-bound-4" / "push" / "oracle.json").is_file()
+    with pytest.raises(VtdataError, match=r"min_std 0\.05, init_std 0\.01"):
+        StudyConfig(init_std=0.01)
+    with pytest.raises(VtdataError, match="bound -1"):
+        StudyConfig(bound=-1.0)
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
@@ -138,8 +147,8 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         path.write_text(json.dumps({"per_trial": trials}))
 
     assert option_parts(tmp_path / "plan") == frozenset()
-    assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost-mpc") == {
-        "hand-goal", "constant", "every-1s", "scale-task", "touch-cost", "mpc"}  # fmt: skip
+    assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost-mpc-std-2-bound-4") == {
+        "hand-goal", "constant", "every-1s", "scale-task", "touch-cost", "mpc", "std-2", "bound-4"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
@@ -147,16 +156,23 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
 
     seen = {}
-    for hand, constant, every, scale, touch, mpc in itertools.product(
-        HAND_INITS, (False, True), (0.0, 1.0, 0.25, 1e-05), ACTION_SCALES, (False, True), (False, True)
+    for hand, constant, every, scale, touch, mpc, spread in itertools.product(
+        HAND_INITS,
+        (False, True),
+        (0.0, 1.0, 0.25, 1e-05),
+        ACTION_SCALES,
+        (False, True),
+        (False, True),
+        ((1.0, 2.0), (2.0, 2.0), (1.0, 4.0), (0.5, 1e-05), (2.5, 1e20)),
     ):
         cfg = StudyConfig(out=tmp_path, hand_init=hand, hand_constant=constant, subgoal_every=every,
-                          action_scale=scale, touch_cost=touch, mpc=mpc)  # fmt: skip
+                          action_scale=scale, touch_cost=touch, mpc=mpc, init_std=spread[0], bound=spread[1])  # fmt: skip
         parts = option_parts(Study(cfg, progress=False).plans)
         changed = (hand != "zero") + constant + (every != 0) + (scale != "shared") + touch + mpc
+        changed += (spread[0] != 1.0) + (spread[1] != 2.0)
         assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
         assert parts not in seen.values()
-        seen[cfg.out, hand, constant, every, scale, touch, mpc] = parts
+        seen[cfg.out, hand, constant, every, scale, touch, mpc, spread] = parts
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

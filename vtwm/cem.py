@@ -69,7 +69,10 @@ class CEMConfig:
         if self.elites > self.population:
             raise CEMError(f"elites ({self.elites}) must be <= population ({self.population})")
         if not 0 <= self.min_std <= self.init_std or self.bound <= 0:
-            raise CEMError("need 0 <= min_std <= init_std and bound > 0")
+            raise CEMError(
+                f"need 0 <= min_std <= init_std and bound > 0, got min_std {self.min_std}, "
+                f"init_std {self.init_std}, bound {self.bound}"
+            )
 
     def initial_mean(self, dim: int, hand: float | None = None) -> torch.Tensor | None:
         """CEM's initial mean ``(H, dim)`` for a hand ``hand`` closed (0 open .. 1 closed; the hand now

@@ -82,6 +82,8 @@ class StudyConfig:
             the latent cost, the only one they can score.
         mpc: Replan after every executed 6 Hz step (eval-plan --mpc, a receding horizon) instead of
             executing each CEM call's plan open loop, the paper's way.
+        init_std: CEM's initial spread in plan units (eval-plan --init-std); 1, the paper's.
+        bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -113,6 +115,8 @@ class StudyConfig:
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     touch_cost: bool = False
     mpc: bool = False
+    init_std: float = 1.0
+    bound: float = 2.0
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -141,6 +145,12 @@ class StudyConfig:
             raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
         if not self.subgoal_every >= 0:
             raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
+        from vtwm.cem import CEMConfig, CEMError
+
+        try:  # CEM's own checks of the spread and the clip
+            CEMConfig(init_std=self.init_std, bound=self.bound)
+        except CEMError as error:
+            raise VtdataError(str(error)) from None
         if self.action_scale not in ACTION_SCALES:
             raise VtdataError(f"Unknown action_scale {self.action_scale!r}. Valid: {', '.join(ACTION_SCALES)}")
         self.out = Path(self.out)
@@ -148,6 +158,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
+    r"|(?:std|bound)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)"
 )
 
 
@@ -201,6 +212,10 @@ class Study:
             parts.append("touch-cost")
         if c.mpc:
             parts.append("mpc")
+        if c.init_std != 1.0:
+            parts.append(f"std-{c.init_std:g}")
+        if c.bound != 2.0:
+            parts.append(f"bound-{c.bound:g}")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -354,7 +369,7 @@ class Study:
             return False
         c = self.cfg
         cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
-                        hand_constant=c.hand_constant)  # fmt: skip
+                        hand_constant=c.hand_constant, init_std=c.init_std, bound=c.bound)  # fmt: skip
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
