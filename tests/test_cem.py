@@ -12,6 +12,7 @@ from vtwm.cem import (
     CEMConfig,
     CEMError,
     cem,
+    colored_noise,
     latent_goal_cost,
     latent_touch_goal_cost,
     quat_to_rotvec,
@@ -47,6 +48,40 @@ def test_cem_reaches_a_goal_through_toy_latent_dynamics():
     start = float((rollout(torch.zeros(1, horizon, dim))[0] - goal).norm())
     result = cem(lambda x: (rollout(x) - goal).norm(dim=1), dim, CEMConfig(horizon=horizon, iterations=20, seed=1))
     assert result.cost < 0.1 * start, (result.cost, start)
+
+
+def test_colored_noise_keeps_unit_variance_and_smooths_the_steps_as_beta_grows():
+    g = torch.Generator().manual_seed(0)
+    white = colored_noise(0.0, (5, 12, 3), torch.Generator().manual_seed(4))
+    torch.testing.assert_close(white, torch.randn((5, 12, 3), generator=torch.Generator().manual_seed(4)))
+    lags, spreads = [], []
+    for beta in (0.0, 1.0, 2.0):
+        for steps in (12, 7):  # an even and an odd horizon (the Nyquist term)
+            x = colored_noise(beta, (20000, steps, 3), g)
+            assert x.shape == (20000, steps, 3) and x.dtype == torch.float32
+            assert x.mean().abs() < 0.05
+            torch.testing.assert_close(x.var(0), torch.ones(steps, 3), atol=0.06, rtol=0)  # every step, every dim
+        lags.append(float((x[:, 1:] * x[:, :-1]).mean()))
+        spreads.append(float(x.sum(1).std()))
+    assert abs(lags[0]) < 0.03 and lags[0] < lags[1] < lags[2]
+    assert spreads[0] == pytest.approx(7**0.5, rel=0.05) and spreads[0] < spreads[1] < spreads[2]
+
+
+def test_colored_noise_reaches_a_far_sum_that_white_noise_stalls_before():
+    """A goal only plans that keep one direction for the whole horizon reach (the sum over 12 steps at 2/3 of
+    the bound on every axis, as push's approach needs its wrist rotation): with the default population and
+    iterations, white noise stalls far from it and 1/f^2 noise gets there."""
+    target = torch.tensor([16.0, -16.0, 16.0])
+
+    def mean_cost(beta: float) -> float:
+        costs = [cem(lambda x: (x.sum(1) - target).norm(dim=1), 3, CEMConfig(seed=s, noise_beta=beta)).cost
+                 for s in range(6)]  # fmt: skip
+        return sum(costs) / len(costs)
+
+    white, smooth = mean_cost(0.0), mean_cost(2.0)
+    assert white > 3.0 * smooth and smooth < 0.1 * float(target.norm()), (white, smooth)
+    with pytest.raises(CEMError, match=r"noise_beta must be in \[0, 4\]"):
+        CEMConfig(noise_beta=-1.0)
 
 
 def test_plan_units_map_to_dataset_action_chunks():

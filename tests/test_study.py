@@ -43,7 +43,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std and --bound reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound and --noise-beta reach every evaluation the study runs; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -82,6 +82,9 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     wide = Study(StudyConfig(out=tmp_path, action_scale="task", init_std=2.0, bound=4.0), progress=False)
     assert wide._plan("push", "oracle") and (seen[-1].cem.init_std, seen[-1].cem.bound) == (2.0, 4.0)
     assert (tmp_path / "reports" / "plan-scale-task-std-2-bound-4" / "push" / "oracle.json").is_file()
+    smooth = Study(StudyConfig(out=tmp_path, noise_beta=2.0), progress=False)
+    assert smooth._plan("push", "vt") and seen[-1].cem.noise_beta == 2.0
+    assert (tmp_path / "reports" / "plan-noise-2" / "push" / "vt.json").is_file()
     with pytest.raises(VtdataError, match=r"min_std 0\.05, init_std 0\.01"):
         StudyConfig(init_std=0.01)
     with pytest.raises(VtdataError, match="bound -1"):
@@ -147,8 +150,8 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         path.write_text(json.dumps({"per_trial": trials}))
 
     assert option_parts(tmp_path / "plan") == frozenset()
-    assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost-mpc-std-2-bound-4") == {
-        "hand-goal", "constant", "every-1s", "scale-task", "touch-cost", "mpc", "std-2", "bound-4"}  # fmt: skip
+    assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost-mpc-std-2-bound-4-noise-2") == {
+        "hand-goal", "constant", "every-1s", "scale-task", "touch-cost", "mpc", "std-2", "bound-4", "noise-2"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
@@ -163,13 +166,14 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         ACTION_SCALES,
         (False, True),
         (False, True),
-        ((1.0, 2.0), (2.0, 2.0), (1.0, 4.0), (0.5, 1e-05), (2.5, 1e20)),
+        ((1.0, 2.0, 0.0), (2.0, 2.0, 0.0), (1.0, 4.0, 2.0), (0.5, 1e-05, 0.5), (2.5, 1e20, 1.0)),
     ):
         cfg = StudyConfig(out=tmp_path, hand_init=hand, hand_constant=constant, subgoal_every=every,
-                          action_scale=scale, touch_cost=touch, mpc=mpc, init_std=spread[0], bound=spread[1])  # fmt: skip
+                          action_scale=scale, touch_cost=touch, mpc=mpc, init_std=spread[0], bound=spread[1],
+                          noise_beta=spread[2])  # fmt: skip
         parts = option_parts(Study(cfg, progress=False).plans)
         changed = (hand != "zero") + constant + (every != 0) + (scale != "shared") + touch + mpc
-        changed += (spread[0] != 1.0) + (spread[1] != 2.0)
+        changed += (spread[0] != 1.0) + (spread[1] != 2.0) + (spread[2] != 0.0)
         assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
         assert parts not in seen.values()
         seen[cfg.out, hand, constant, every, scale, touch, mpc, spread] = parts

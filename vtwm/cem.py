@@ -43,6 +43,10 @@ class CEMConfig:
             search finds a better plan; see :meth:`initial_mean`) or ``goal`` (the closure the goal shows,
             not searched: the caller passes the goal's hand; a cost that does not see the hand, such as
             the privileged one, otherwise leaves it to chance whether a plan closes it).
+        noise_beta: Exponent of the sampling noise's power spectrum over the horizon, ``1/f^beta``
+            (iCEM's colored noise, Pinneri et al. 2020): 0, white noise, the paper's way; 2, smooth
+            sequences whose steps keep a direction, so a candidate's sum over the horizon spreads wider
+            (H = 12: 6.0 steps' std against white noise's 3.5), and a long rotation or reach gets sampled.
         hand_constant: The hand entry (the last) is one value per plan, its first step's held for the
             whole horizon, so a plan keeps the grasp or lets go (as demonstrations do) instead of
             flickering from step to step, which lets a rate-limited hand drift open and drop what it
@@ -59,8 +63,11 @@ class CEMConfig:
     seed: int = 0
     hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
     hand_constant: bool = False
+    noise_beta: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.noise_beta <= 4:
+            raise CEMError(f"noise_beta must be in [0, 4] (0 white, 2 smooth), got {self.noise_beta}")
         if self.hand_init not in HAND_INITS:
             raise CEMError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
         for name in ("population", "iterations", "horizon", "elites"):
@@ -102,6 +109,35 @@ class CEMResult:
     mean: torch.Tensor | None = None
 
 
+def colored_noise(beta: float, shape: tuple[int, ...], generator: torch.Generator) -> torch.Tensor:
+    """Standard Gaussian noise of ``shape`` ``(..., H, D)`` whose power spectrum along ``H`` (time) falls
+    as ``1/f^beta``; every entry has unit variance (``beta`` 0: ``torch.randn`` itself, white).
+
+    Timmer and Koenig's method, as the ``colorednoise`` package (iCEM's) uses it: random Fourier
+    coefficients scaled by ``f^(-beta/2)`` (the lowest frequency ``1/H`` standing in for 0), inverted,
+    divided by the std that spectrum gives each step (exactly, where the package approximates it)."""
+    if beta == 0:
+        return torch.randn(shape, generator=generator)
+    *lead, steps, dim = shape
+    freqs = torch.fft.rfftfreq(steps, dtype=torch.float64).clamp_min(1.0 / steps)  # (F,)
+    amp = freqs ** (-beta / 2)
+    # each step's variance (times H^2): 2 a_0^2 (the mean term), 4 a_k^2 for every 0 < k < H/2, 2 a_N^2 (Nyquist)
+    power = 4 * amp.square()
+    power[0] /= 2
+    if steps % 2 == 0:
+        power[-1] /= 2
+    sigma = power.sum().sqrt() / steps
+    real = torch.randn((*lead, dim, len(freqs)), generator=generator, dtype=torch.float64) * amp
+    imag = torch.randn((*lead, dim, len(freqs)), generator=generator, dtype=torch.float64) * amp
+    imag[..., 0] = 0.0  # the mean term is real
+    real[..., 0] *= math.sqrt(2)
+    if steps % 2 == 0:
+        imag[..., -1] = 0.0  # so is the Nyquist term
+        real[..., -1] *= math.sqrt(2)
+    series = torch.fft.irfft(torch.complex(real, imag), n=steps) / sigma  # (..., D, H)
+    return series.transpose(-1, -2).to(torch.float32).contiguous()
+
+
 def cem(
     cost: Callable[[torch.Tensor], torch.Tensor], dim: int, config: CEMConfig, init_mean: torch.Tensor | None = None
 ) -> CEMResult:
@@ -124,7 +160,7 @@ def cem(
         std[:, -1] = 0.0
     best, best_cost, history = mean.clone(), math.inf, []
     for _ in range(config.iterations):
-        noise = torch.randn((config.population, *shape), generator=g)
+        noise = colored_noise(config.noise_beta, (config.population, *shape), g)  # (P, H, dim)
         samples = (mean + std * noise).clamp(-config.bound, config.bound)  # (P, H, dim)
         if config.hand_constant:
             samples[..., -1] = samples[:, :1, -1]  # (P, 1) over every step

@@ -39,7 +39,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="held-out episodes whose successful last frames are goals (one dataset per task)",
     )
     add_fields(
-        parser, CEMConfig, ["population", "iterations", "horizon", "elites", "init_std", "bound", "hand_init", "hand_constant"]
+        parser,
+        CEMConfig,
+        [
+            "population",
+            "iterations",
+            "horizon",
+            "elites",
+            "init_std",
+            "bound",
+            "noise_beta",
+            "hand_init",
+            "hand_constant",
+        ],
     )
     parser.add_argument(
         "--view", action="store_true", help="log each trial's first plan, imagined vs executed, to Rerun"

@@ -84,6 +84,8 @@ class StudyConfig:
             executing each CEM call's plan open loop, the paper's way.
         init_std: CEM's initial spread in plan units (eval-plan --init-std); 1, the paper's.
         bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
+        noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
+            paper's.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -117,6 +119,7 @@ class StudyConfig:
     mpc: bool = False
     init_std: float = 1.0
     bound: float = 2.0
+    noise_beta: float = 0.0
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -148,7 +151,7 @@ class StudyConfig:
         from vtwm.cem import CEMConfig, CEMError
 
         try:  # CEM's own checks of the spread and the clip
-            CEMConfig(init_std=self.init_std, bound=self.bound)
+            CEMConfig(init_std=self.init_std, bound=self.bound, noise_beta=self.noise_beta)
         except CEMError as error:
             raise VtdataError(str(error)) from None
         if self.action_scale not in ACTION_SCALES:
@@ -158,7 +161,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)"
+    r"|(?:std|bound|noise)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)"
 )
 
 
@@ -216,6 +219,8 @@ class Study:
             parts.append(f"std-{c.init_std:g}")
         if c.bound != 2.0:
             parts.append(f"bound-{c.bound:g}")
+        if c.noise_beta:
+            parts.append(f"noise-{c.noise_beta:g}")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -369,7 +374,8 @@ class Study:
             return False
         c = self.cfg
         cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
-                        hand_constant=c.hand_constant, init_std=c.init_std, bound=c.bound)  # fmt: skip
+                        hand_constant=c.hand_constant, init_std=c.init_std, bound=c.bound,
+                        noise_beta=c.noise_beta)  # fmt: skip
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
