@@ -460,6 +460,7 @@ def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_hel
     assert "different encoders" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_paper_protocol_starts_above_the_button_and_the_oracle_presses_it(tmp_path):
     """press_button under the paper protocol: the trial starts where the demonstrator hovers above the cap,
     and CEM with the simulator itself as the model (privileged cost) reaches the pressed state."""
