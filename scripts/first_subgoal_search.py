@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 import torch
 
+from teleop.demos.base import quat_error_axis_angle
 from teleop.env import SimEnv
 from vtdata.dataset.reader import VtDataset
 from vtdata.eval.plan import PlanEvalConfig, make_planner, oracle_encoder, setup_trial
@@ -40,7 +41,7 @@ from vtwm.cem import ActionScale, CEMConfig
 
 def rotation_deg(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two wxyz unit quaternions [deg]."""
-    return float(np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(a, b)))))))
+    return float(np.degrees(np.linalg.norm(quat_error_axis_angle(a, b))))
 
 
 def setting(text: str) -> tuple[float, float, int, float]:
