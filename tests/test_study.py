@@ -51,6 +51,18 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
 
     assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
+    paper, study_defaults = vtwm.cem.CEMConfig(), StudyConfig()  # the study's CEM defaults are the paper's
+    for name in (
+        "population",
+        "iterations",
+        "horizon",
+        "hand_init",
+        "hand_constant",
+        "init_std",
+        "bound",
+        "noise_beta",
+    ):
+        assert getattr(study_defaults, name) == getattr(paper, name), name
     seen = []
     monkeypatch.setattr(vtdata.eval.trials, "evaluate_plans", lambda spec, cfg, *a, **k: seen.append(cfg) or {})
     study = Study(StudyConfig(out=tmp_path, hand_init="hold", hand_constant=True, subgoal_every=1.0, action_scale="task"),
