@@ -43,7 +43,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound and --noise-beta reach every evaluation the study runs; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -97,6 +97,17 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     smooth = Study(StudyConfig(out=tmp_path, noise_beta=2.0), progress=False)
     assert smooth._plan("push", "vt") and seen[-1].cem.noise_beta == 2.0
     assert (tmp_path / "reports" / "plan-noise-2" / "push" / "vt.json").is_file()
+    # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
+    # is not taken for an H = 3 one)
+    assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
+    short = Study(StudyConfig(out=tmp_path, noise_beta=2.0, horizon=3), progress=False)
+    assert short._plan("push", "vt") and seen[-1].cem.horizon == 3
+    assert (tmp_path / "reports" / "plan-noise-2-horizon-3" / "push" / "vt.json").is_file()
+    sized = Study(StudyConfig(out=tmp_path, population=72, iterations=20), progress=False)
+    assert sized._plan("push", "vt") and (seen[-1].cem.population, seen[-1].cem.iterations) == (72, 20)
+    assert (tmp_path / "reports" / "plan-population-72-iterations-20" / "push" / "vt.json").is_file()
+    with pytest.raises(VtdataError, match="horizon"):
+        StudyConfig(horizon=0)
     with pytest.raises(VtdataError, match=r"min_std 0\.05, init_std 0\.01"):
         StudyConfig(init_std=0.01)
     with pytest.raises(VtdataError, match="bound -1"):
@@ -164,6 +175,9 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(tmp_path / "plan") == frozenset()
     assert option_parts(tmp_path / "plan-hand-goal-constant-every-1s-scale-task-touch-cost-mpc-std-2-bound-4-noise-2") == {
         "hand-goal", "constant", "every-1s", "scale-task", "touch-cost", "mpc", "std-2", "bound-4", "noise-2"}  # fmt: skip
+    assert option_parts(tmp_path / "plan-every-0.5s-scale-task-horizon-3") == {"every-0.5s", "scale-task", "horizon-3"}
+    assert option_parts(tmp_path / "plan-population-72-iterations-20-horizon-6") == {
+        "population-72", "iterations-20", "horizon-6"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
@@ -171,7 +185,7 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
 
     seen = {}
-    for hand, constant, every, scale, touch, mpc, spread in itertools.product(
+    for hand, constant, every, scale, touch, mpc, spread, sizes in itertools.product(
         HAND_INITS,
         (False, True),
         (0.0, 1.0, 0.25, 1e-05),
@@ -179,16 +193,18 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         (False, True),
         (False, True),
         ((1.0, 2.0, 0.0), (2.0, 2.0, 0.0), (1.0, 4.0, 2.0), (0.5, 1e-05, 0.5), (2.5, 1e20, 1.0)),
+        ((36, 10, 12), (72, 10, 12), (36, 20, 3), (12, 3, 1)),
     ):
         cfg = StudyConfig(out=tmp_path, hand_init=hand, hand_constant=constant, subgoal_every=every,
                           action_scale=scale, touch_cost=touch, mpc=mpc, init_std=spread[0], bound=spread[1],
-                          noise_beta=spread[2])  # fmt: skip
+                          noise_beta=spread[2], population=sizes[0], iterations=sizes[1], horizon=sizes[2])  # fmt: skip
         parts = option_parts(Study(cfg, progress=False).plans)
         changed = (hand != "zero") + constant + (every != 0) + (scale != "shared") + touch + mpc
         changed += (spread[0] != 1.0) + (spread[1] != 2.0) + (spread[2] != 0.0)
+        changed += (sizes[0] != 36) + (sizes[1] != 10) + (sizes[2] != 12)
         assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
         assert parts not in seen.values()
-        seen[cfg.out, hand, constant, every, scale, touch, mpc, spread] = parts
+        seen[cfg.out, hand, constant, every, scale, touch, mpc, spread, sizes] = parts
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

@@ -150,8 +150,9 @@ class StudyConfig:
             raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
         from vtwm.cem import CEMConfig, CEMError
 
-        try:  # CEM's own checks of the spread and the clip
-            CEMConfig(init_std=self.init_std, bound=self.bound, noise_beta=self.noise_beta)
+        try:  # CEM's own checks of its sizes, spread, clip and noise
+            CEMConfig(population=self.population, iterations=self.iterations, horizon=self.horizon,
+                      init_std=self.init_std, bound=self.bound, noise_beta=self.noise_beta)  # fmt: skip
         except CEMError as error:
             raise VtdataError(str(error)) from None
         if self.action_scale not in ACTION_SCALES:
@@ -161,7 +162,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|noise)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)"
+    r"|(?:std|bound|noise)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
 )
 
 
@@ -221,6 +222,9 @@ class Study:
             parts.append(f"bound-{c.bound:g}")
         if c.noise_beta:
             parts.append(f"noise-{c.noise_beta:g}")
+        for name, paper in (("population", 36), ("iterations", 10), ("horizon", 12)):
+            if getattr(c, name) != paper:
+                parts.append(f"{name}-{getattr(c, name)}")
         return "".join(f"-{p}" for p in parts)
 
     @property
