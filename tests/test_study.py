@@ -21,7 +21,8 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48",
     ]  # fmt: skip
     assert cli_main(argv) == 0
-    report = (out / "reports" / "report.md").read_text()
+    sizes = "-population-6-iterations-1-horizon-2"  # CEM's sizes, not the paper's, name the planning results
+    report = (out / "reports" / f"report{sizes}.md").read_text()
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
                     "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
         assert section in report
@@ -29,14 +30,22 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     assert len(ranking["press_button"]["candidates"]["per_seed"]) == 1  # the oracle's candidates ranked, seed 10000
     assert len(ranking["press_button"]["near_goal"]["per_seed"]) == 1  # and those around the subgoal
     assert "not measured" not in report
-    plan = json.loads((out / "reports" / "plan.json").read_text())
+    plan = json.loads((out / "reports" / f"plan{sizes}.json").read_text())
     assert set(plan["models"]) == {"oracle", "vt", "v", "copy-last"}
     assert plan["models"]["oracle"]["per_trial"][0]["start"] == "press"
-    held = json.loads((out / "reports" / "held_out.json").read_text())
+    held = json.loads((out / "reports" / f"held_out{sizes}.json").read_text())
     assert held["models"]["vt"]["trained_on_task"]  # training continued with the held-out demonstrations
     assert not list((out / "reports").rglob("*.trials.jsonl"))  # each task's trial log gone once its report is written
     stages = json.loads((out / "stages.json").read_text())
-    assert set(stages) >= {"record", "encoders", "encode", "train", "plan", "held_out", "report"}
+    assert set(stages) >= {
+        "record",
+        "encoders",
+        "encode",
+        "train",
+        f"plan{sizes}",
+        f"held_out{sizes}",
+        f"report{sizes}",
+    }
     # a second run finds everything done: only the report is rewritten
     assert cli_main(argv) == 0
     assert json.loads((out / "stages.json").read_text())["record"] == stages["record"]
