@@ -35,8 +35,8 @@ from teleop.env import SimEnv
 from vtdata.dataset.reader import VtDataset
 from vtdata.eval.plan import PlanEvalConfig, make_planner, oracle_encoder, setup_trial
 from vtdata.eval.planners import Goal, Observation, reached, state_distance
-from vtdata.learning.cache import load_caches
-from vtwm.cem import ActionScale, CEMConfig
+from vtdata.eval.trials import action_scale
+from vtwm.cem import CEMConfig
 
 
 def rotation_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -63,10 +63,11 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     root = args.dataset
-    task = VtDataset(root).task
-    scale = ActionScale.from_chunks(np.concatenate(load_caches([root], use_tactile=False).actions))
+    dataset = VtDataset(root)
+    task = dataset.task
+    scale = action_scale([root], root, PlanEvalConfig(task=task, action_scale="task"))  # the study's per-task scale
     encoder = oracle_encoder(root)
-    env = SimEnv(task, VtDataset(root).env_config(render_tactile=True))
+    env = SimEnv(task, dataset.env_config(render_tactile=True))
     base = CEMConfig(hand_init="goal", hand_constant=True)
     key = ("cost", "seed", "init_std", "bound", "iterations", "noise_beta")
     done = (
