@@ -129,6 +129,33 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(action_scale="push")
 
 
+def test_the_encoders_stage_passes_the_planner_state_refinement(tmp_path, monkeypatch):
+    """--encoder-planner-states reaches train-encoder's --planner-states (0 by default); it needs the metric objective."""
+    import vtdata.dataset.reader
+    import vtdata.learning.encoders
+    from vtdata.errors import VtdataError
+    from vtdata.eval.study import Study, StudyConfig
+
+    class Untrained:  # a dataset without encoders
+        def __init__(self, root):
+            self.root = root
+
+        def encoder_path(self, name):
+            return self.root / "encoders" / f"{name}.pt"
+
+    seen = []
+    monkeypatch.setattr(vtdata.dataset.reader, "VtDataset", Untrained)
+    monkeypatch.setattr(vtdata.learning.encoders, "train_encoders", seen.append)
+    assert Study(StudyConfig(out=tmp_path, tasks=["push"]), progress=False).stage_encoders()
+    assert Study(StudyConfig(out=tmp_path, tasks=["push"], encoder_planner_states=8), progress=False).stage_encoders()
+    assert [c.planner_states for c in seen] == [0, 8] and seen[1].objective == "metric"
+    assert seen[1].datasets == [tmp_path / "data" / "push"]
+    with pytest.raises(VtdataError, match="needs --objective metric"):
+        StudyConfig(encoder_planner_states=8, objective="objects")
+    with pytest.raises(VtdataError, match="must be >= 0"):
+        StudyConfig(encoder_planner_states=-1)
+
+
 def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
     """A stage cut short (a session's end kills the study) keeps the time it ran, a resumed one adds up, a skipped one counts nothing."""
     import time

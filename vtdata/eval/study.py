@@ -59,6 +59,9 @@ class StudyConfig:
         objective: The scene autoencoder's objective: pixels, objects or metric (see train-encoder).
         encoder_candidates: Candidate-state frames per start state the scene encoder also trains on
             (train-encoder --candidates; 0: recorded frames only).
+        encoder_planner_states: After training, refine the scene encoder on the states a latent-cost
+            CEM is fooled by, this many per start state (train-encoder --planner-states, its other
+            settings at their defaults; 0: no refinement, the paper's way).
         ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
             first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
         wm_steps: Optimizer steps of each world model.
@@ -101,6 +104,7 @@ class StudyConfig:
     scene_hw: tuple[int, int] = (96, 160)
     objective: str = "metric"
     encoder_candidates: int = 6
+    encoder_planner_states: int = 0
     ranking_seeds: int = 4
     wm_steps: int = 2000
     continue_steps: int = 500
@@ -137,9 +141,15 @@ class StudyConfig:
 
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
-        if self.encoder_candidates < 0 or self.ranking_seeds < 0:
+        if min(self.encoder_candidates, self.ranking_seeds, self.encoder_planner_states) < 0:
             raise VtdataError(
-                f"encoder_candidates and ranking_seeds must be >= 0, got {self.encoder_candidates} and {self.ranking_seeds}"
+                f"encoder_candidates, encoder_planner_states and ranking_seeds must be >= 0, got "
+                f"{self.encoder_candidates}, {self.encoder_planner_states} and {self.ranking_seeds}"
+            )
+        if self.encoder_planner_states and self.objective != "metric":
+            raise VtdataError(
+                f"--encoder-planner-states needs --objective metric (it trains latent distances on the states' "
+                f"positions), not {self.objective}"
             )
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
@@ -292,6 +302,7 @@ class Study:
             scene_hw=tuple(self.cfg.scene_hw),  # type: ignore[arg-type]
             objective=self.cfg.objective,
             candidates=self.cfg.encoder_candidates,
+            planner_states=self.cfg.encoder_planner_states,
         )
         train_encoders(cfg)
         return True

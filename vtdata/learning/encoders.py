@@ -21,6 +21,7 @@ logger = logging.getLogger(__name__)
 
 OBJECTIVES = ("pixels", "objects", "metric")
 METRIC_LOSSES = ("linear", "log", "rank")  # as vtwm.encoders.conv_ae.METRIC_LOSSES (not imported: torch)
+BASE_LR = 2e-3  # the autoencoders' learning rate (vtwm.encoders.train_autoencoder's default)
 PAIR_GAP = 5  # frames between the two tactile images Sparsh reads (0.17 s at 30 Hz)
 VISION_SPECS = "ae, cosmos:FOLDER_OR_HUB_ID"
 TACTILE_SPECS = "ae, sparsh:FOLDER_OR_HUB_ID"
@@ -59,6 +60,19 @@ class EncoderTrainConfig:
         candidate_stride: Recorded frames between the start states of those plans.
         candidate_spreads: Multiples of CEM's initial spread those plans are drawn with, ``candidates``
             plans each (below 1: the narrower spreads of CEM's later iterations, ending near one another).
+        planner_states: After training, refine the scene encoder on the states a planner is fooled by
+            (hard negatives, :func:`vtdata.learning.planner_states.planner_frames`): from every
+            planner_stride-th recorded frame, CEM with the true simulator plans through the scene
+            encoder's own latent cost towards the recorded state planner_ahead s later, and this many
+            of its lowest-cost candidates' end frames are added with their object and wrist positions;
+            the scene encoder then trains planner_steps more steps on everything (0: no refinement).
+            Needs objective metric.
+        planner_stride: Recorded frames between those start states.
+        planner_ahead: Time from a start state to its goal [s] (the study's subgoals are 1 s apart).
+        planner_steps: Optimizer steps of each refinement, at a quarter of the first training's rate.
+        planner_rounds: Refinements, each mining the states the encoder refined so far is fooled by.
+        refine: Do not train from scratch: start from the encoders already saved in the (first)
+            dataset and only refine the scene encoder (the tactile one is kept as it is).
     """
 
     datasets: list[Path] = field(default_factory=list)
@@ -75,6 +89,12 @@ class EncoderTrainConfig:
     candidates: int = 0
     candidate_stride: int = 30
     candidate_spreads: tuple[float, ...] = (1.0,)
+    planner_states: int = 0
+    planner_stride: int = 60
+    planner_ahead: float = 1.0
+    planner_steps: int = 500
+    planner_rounds: int = 1
+    refine: bool = False
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -99,6 +119,19 @@ class EncoderTrainConfig:
             raise VtdataError(
                 f"--candidates must be >= 0 and --candidate-stride >= 1, got {self.candidates} and {self.candidate_stride}"
             )
+        if self.planner_states < 0 or (self.planner_states and self.objective != "metric"):
+            raise VtdataError(
+                f"--planner-states must be >= 0, and > 0 only with --objective metric (the refinement trains the "
+                f"latent distances on the states' true positions); got {self.planner_states} with --objective "
+                f"{self.objective}"
+            )
+        if min(self.planner_stride, self.planner_steps, self.planner_rounds) < 1 or not self.planner_ahead > 0:
+            raise VtdataError(
+                f"--planner-stride, --planner-steps and --planner-rounds must be >= 1 and --planner-ahead > 0 [s], got "
+                f"{self.planner_stride}, {self.planner_steps}, {self.planner_rounds}, {self.planner_ahead}"
+            )
+        if self.refine and not self.planner_states:
+            raise VtdataError("--refine only runs the planner-state refinement: give --planner-states N (> 0)")
         if self.steps < 1 or self.every < 1:
             raise VtdataError(f"--steps and --every must be >= 1, got {self.steps} and {self.every}")
         self.datasets = [Path(d) for d in self.datasets]
@@ -134,16 +167,17 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     weights: list[np.ndarray] = []
     states: list[np.ndarray] = []
     groups: list[int] = []  # the dataset of each scene frame: the metric loss compares states within one
+
+    def add_states(points: np.ndarray, ds: VtDataset, k: int) -> None:  # (T, O + 1, 3) of the frames just added
+        groups.extend([k] * len(points))
+        if config.objective in ("objects", "metric"):
+            weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight).astype(np.float16))
+        if config.objective == "metric":
+            states.extend(points.reshape(len(points), -1))
+
     for k, ds in enumerate(datasets):
-
-        def add_states(points: np.ndarray, ds: VtDataset = ds, k: int = k) -> None:  # (T, O + 1, 3) just added
-            groups.extend([k] * len(points))
-            if config.objective in ("objects", "metric"):
-                weights.extend(point_weights(ds, points, config.scene_hw, config.object_weight).astype(np.float16))
-            if config.objective == "metric":
-                states.extend(points.reshape(len(points), -1))
-
-        cameras = [schema.SCENE_KEY, *(schema.tactile_key(f) for f in ds.fingers)]
+        # --refine keeps the tactile encoder, so its frames are not read
+        cameras = [schema.SCENE_KEY, *(() if config.refine else (schema.tactile_key(f) for f in ds.fingers))]
         for e in tqdm(range(ds.total_episodes), desc=f"read frames of {ds.root.name}", leave=False):
             episode = ds.episode(e, cameras)
             videos = episode.videos
@@ -151,7 +185,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
             scene += list(resize_frames(videos[schema.SCENE_KEY][:: config.every], config.scene_hw))
             for key in cameras[1:]:
                 tactile += list(resize_frames(videos[key][:: config.every], config.tactile_hw))
-            add_states(recorded_points(episode.columns)[:: config.every])
+            add_states(recorded_points(episode.columns)[:: config.every], ds, k)
         if config.candidates:
             from vtdata.learning.candidates import candidate_frames
 
@@ -159,21 +193,53 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
                 ds, config.candidates, config.candidate_stride, seed=config.seed, spreads=config.candidate_spreads
             )
             scene += list(resize_frames(ends, config.scene_hw))
-            add_states(points)
+            add_states(points, ds, k)
     if not scene:
         raise VtdataError(f"{', '.join(str(r) for r in config.datasets)}: no frames to train the encoders on")
-    paths: dict[str, list[Path]] = {}
-    for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
-        ae = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
-        weight = np.stack(weights) if name == "scene" and weights else None
-        state = _padded(states) if name == "scene" and states else None
-        group = np.asarray(groups) if state is not None and len(datasets) > 1 else None  # tasks apart
+    state = _padded(states) if states else None
+    group = np.asarray(groups) if state is not None and len(datasets) > 1 else None  # tasks apart
+
+    def fit(ae: ConvAutoencoder, frames: list[np.ndarray], steps: int, scene: bool, lr: float = BASE_LR) -> None:
+        """Train ``ae`` on ``frames``; the scene encoder with the loss weights and the states as they are now."""
         history = train_autoencoder(
-            ae, np.stack(frames), config.steps, seed=config.seed, weights=weight, states=state,
-            metric_weight=config.metric_weight, metric_loss=config.metric_loss, groups=group,
-            neighbours=config.metric_neighbours if state is not None else 0,
+            ae, np.stack(frames), steps, lr=lr, seed=config.seed, weights=np.stack(weights) if scene and weights else None,
+            states=state if scene else None, metric_weight=config.metric_weight, metric_loss=config.metric_loss,
+            groups=group if scene else None, neighbours=config.metric_neighbours if scene and state is not None else 0,
         )  # fmt: skip
-        logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", name, history[0], history[-1], len(frames))
+        logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", ae.name, history[0], history[-1], len(frames))
+
+    if config.refine:
+        models = {name: ConvAutoencoder.load(datasets[0].encoder_path(name)) for name in ("scene", "tactile")}
+        if tuple(models["scene"].config.input_hw) != tuple(config.scene_hw):
+            raise VtdataError(
+                f"--refine: the saved scene encoder sees {models['scene'].config.input_hw}, not --scene-hw "
+                f"{' '.join(map(str, config.scene_hw))}; pass its size"
+            )
+    else:
+        models = {}
+        for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
+            models[name] = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
+            fit(models[name], frames, config.steps, name == "scene")
+    for _ in range(config.planner_rounds if config.planner_states else 0):
+        from vtdata.learning.planner_states import planner_frames
+
+        models["scene"].eval()
+        for k, ds in enumerate(datasets):
+            ends, points, _, _ = planner_frames(
+                ds,
+                models["scene"],
+                config.planner_states,
+                config.planner_stride,
+                config.planner_ahead,
+                seed=config.seed,
+            )
+            scene += list(resize_frames(ends, config.scene_hw))
+            add_states(points, ds, k)
+        state = _padded(states)
+        group = np.asarray(groups) if len(datasets) > 1 else None
+        fit(models["scene"], scene, config.planner_steps, True, lr=BASE_LR / 4)
+    paths: dict[str, list[Path]] = {}
+    for name, ae in models.items():
         paths[name] = [ds.encoder_path(name) for ds in datasets]
         paths[name][0].parent.mkdir(exist_ok=True)
         ae.save(paths[name][0])

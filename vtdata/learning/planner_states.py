@@ -1,0 +1,154 @@
+"""The states a latent-cost planner is fooled by, for training the scene encoder on them (hard negatives).
+
+A latent cost learned from recorded frames and random candidates still misleads CEM where CEM ends:
+on push, its plans end at the latent distance a state 2-4 cm from the subgoal has along the
+demonstrated path, but 7-10 cm from it, the wrist turned 70-100 degrees away (docs/study-log.md,
+fourth session). Random candidates (:mod:`vtdata.learning.candidates`) rarely land there, because CEM
+gets there by minimizing this very cost. :func:`planner_frames` runs that search: from every
+``stride``-th frame of each recorded episode (replayed from its seed under its stored actions), CEM
+with the true simulator as its model (:class:`teleop.rollout.BatchRollout`) plans towards the frame
+``ahead`` seconds later through ``encoder``'s latent cost, as the oracle planner does, and keeps the
+``keep`` candidates whose end frames that cost ranks nearest the goal, with the positions of the task
+objects and the wrist there (privileged state, used only to train). Most are not at the goal: with
+their true positions, the metric loss learns to tell them from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+from tqdm import tqdm
+
+from vtdata.dataset import schema
+from vtdata.dataset.reader import VtDataset
+from vtdata.errors import VtdataError
+from vtdata.learning.candidates import PLAN_RATE, action_chunks
+from vtwm.cem import CEMConfig
+from vtwm.encoders.base import FrameEncoder
+
+logger = logging.getLogger(__name__)
+
+
+def planner_frames(
+    ds: VtDataset,
+    encoder: FrameEncoder,
+    keep: int,
+    stride: int,
+    ahead: float = 1.0,
+    seed: int = 0,
+    progress: bool = True,
+    config: CEMConfig | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The end frames of the ``keep`` lowest-cost candidates of a latent-cost CEM per start state.
+
+    CEM runs with the paper's sizes (population, iterations, horizon, elites, spread) unless
+    ``config`` says otherwise, and always as the study plans: the hand held at the goal frame's
+    closure for the whole plan (``hand_init="goal"``, ``hand_constant``), in ``ds``'s own action scale.
+
+    Args:
+        ds: A recorded dataset (its simulation settings, seeds and actions are replayed).
+        encoder: The scene encoder whose latent cost CEM minimizes (the one to be refined).
+        keep: Candidates kept per start state, those of lowest latent cost over all iterations.
+        stride: Recorded frames between start states [frames].
+        ahead: The goal is the recorded state this long after the start [s].
+        seed: Seed of CEM's sampling (each start adds its index).
+        progress: Show a progress bar over start states.
+        config: CEM's sizes (None: the paper's).
+
+    Returns:
+        ``frames (N, H, W, 3)`` uint8 at the recording's camera size, ``points (N, O + 1, 3)`` (each
+        task object's position, then the wrist's [m]), ``costs (N,)``: each kept state's latent cost,
+        ascending per start state, and ``gaps (N,)``: its privileged distance to its goal (the wrist's
+        plus every object's [m]); start by start, in episode and frame order.
+    """
+    import torch
+
+    from teleop.camera import SceneCamera
+    from teleop.env import SimEnv
+    from teleop.names import PALM_SITE
+    from teleop.rollout import BatchRollout
+    from teleop.scene import SCENE_CAMERA
+    from vtwm.cem import PLAN_DIM, ActionScale, cem
+
+    if keep < 1 or stride < 1 or ahead <= 0:
+        raise VtdataError(
+            f"planner states per start and the stride must be >= 1 and ahead > 0 [s], got {keep}, {stride}, {ahead}"
+        )
+    config = dataclasses.replace(config or CEMConfig(), hand_init="goal", hand_constant=True)
+    if keep > config.population * config.iterations:
+        raise VtdataError(f"cannot keep {keep} of {config.population * config.iterations} candidates per start")
+    gap = round(ahead * ds.fps)
+    episodes = [ds.episode(e, []).columns for e in range(ds.total_episodes)]
+    actions = [np.stack(list(c[schema.ACTION_KEY])).astype(np.float32) for c in episodes]  # (T, 8) each
+    scale = ActionScale.from_chunks(action_chunks(actions, ds.fps, PLAN_RATE))
+    starts = [(e, t) for e, a in enumerate(actions) for t in range(0, len(a) - gap, stride)]
+    if not starts:
+        raise VtdataError(f"{ds.root}: no episode is longer than {ahead:g} s, so no start state has a goal")
+    cfg = ds.env_config(render_camera=False, render_tactile=False)
+    env = SimEnv(ds.task, cfg)
+    camera = SceneCamera(env.model, SCENE_CAMERA, cfg.camera_height, cfg.camera_width)
+    batch = BatchRollout(env, config.population)
+    palm = env.model.site(PALM_SITE).id
+
+    def look() -> tuple[np.ndarray, np.ndarray]:  # the scene frame and the points of env's state now
+        objects = np.asarray(env.task.environment_state(env.data), np.float64).reshape(-1, 7)[:, :3]
+        return camera.render(env.data, env.task.decorate_scene), np.vstack([objects, env.data.site_xpos[palm][None]])
+
+    frames: list[np.ndarray] = []
+    points: list[np.ndarray] = []
+    costs: list[float] = []
+    gaps: list[float] = []
+    bar = tqdm(total=len(starts), desc=f"planner states of {ds.root.name}", disable=not progress)
+    try:
+        for e in sorted({e for e, _ in starts}):
+            hand = float(env.reset(ds.record(e).seed).hand_state)  # the hand's closure in the frame now
+            wanted = {t for k, t in starts if k == e}
+            snapshots, goals = {}, {}
+            for t, action in enumerate(actions[e]):
+                if t in wanted:
+                    snapshots[t] = env.snapshot()
+                if t - gap in wanted:
+                    goals[t - gap] = (*look(), hand)
+                hand = float(env.step(action).hand_state)
+            for t in sorted(wanted):
+                goal_frame, goal_points, goal_hand = goals[t]
+                with torch.no_grad():
+                    goal = encoder.encode(torch.from_numpy(goal_frame[None]))[0]  # (Sv, Dv)
+                seen: list[tuple[float, np.ndarray, np.ndarray]] = []  # (latent cost, frame, points)
+
+                def cost(plan: torch.Tensor, state=snapshots[t], goal=goal, seen=seen) -> torch.Tensor:
+                    chunks = scale.to_chunks(plan)  # (P, H, A, 8)
+                    batch.run(state, chunks.reshape(chunks.shape[0], -1, 8).numpy().astype(np.float64))
+                    ends = []
+                    for p in range(chunks.shape[0]):
+                        batch.load(p)
+                        ends.append(look())
+                    with torch.no_grad():
+                        latents = encoder.encode(torch.from_numpy(np.stack([f for f, _ in ends])))  # (P, Sv, Dv)
+                    values = (latents - goal).flatten(1).norm(dim=1)  # (P,), as vtwm.cem.latent_goal_cost
+                    seen.extend((float(v), f, q) for v, (f, q) in zip(values, ends, strict=True))
+                    seen.sort(key=lambda s: s[0])
+                    del seen[keep:]
+                    return values
+
+                run = dataclasses.replace(config, seed=seed + starts.index((e, t)))
+                cem(cost, PLAN_DIM, run, run.initial_mean(PLAN_DIM, goal_hand))
+                for value, frame, where in seen:
+                    costs.append(value)
+                    frames.append(frame)
+                    points.append(where)
+                    gaps.append(float(np.linalg.norm(where - goal_points, axis=1).sum()))
+                env.restore(snapshots[t], observe=False)
+                bar.update()
+                bar.set_postfix(gap_cm=f"{100 * np.median(gaps):.1f}")
+    finally:
+        bar.close()
+        camera.close()
+        env.close()
+    logger.info(
+        "%d planner states from %d starts of %s: median %.1f cm from their goals",
+        len(frames), len(starts), ds.root, 100 * float(np.median(gaps)),
+    )  # fmt: skip
+    return np.stack(frames), np.stack(points), np.asarray(costs), np.asarray(gaps)
