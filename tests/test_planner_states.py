@@ -60,6 +60,35 @@ def test_planner_states_are_the_searchs_lowest_costs_with_their_distance_to_the_
     assert np.any(longer[2] < costs.reshape(len(starts), 3)[:, 0])
 
 
+@pytest.mark.slow
+def test_an_interrupted_search_resumes_from_the_start_states_it_finished(pushed, encoder, tmp_path, monkeypatch):
+    import vtwm.cem as module
+
+    ds = VtDataset(pushed)
+    whole = planner_frames(ds, encoder, keep=2, stride=20, ahead=0.5, config=CEM2, progress=False)
+    real, calls, died = module.cem, [], []
+
+    def dies_on_the_third(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3 and not died:
+            died.append(1)
+            raise RuntimeError("killed")  # the session's end, mid-search
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, "cem", dies_on_the_third)
+    with pytest.raises(RuntimeError, match="killed"):
+        planner_frames(ds, encoder, keep=2, stride=20, ahead=0.5, config=CEM2, progress=False, cache=tmp_path)
+    (folder,) = tmp_path.iterdir()  # keyed by the encoder and the settings
+    assert len(list(folder.glob("*.npz"))) == 2 and not list(folder.glob("*.part.npz"))
+    calls.clear()
+    again = planner_frames(ds, encoder, keep=2, stride=20, ahead=0.5, config=CEM2, progress=False, cache=tmp_path)
+    assert len(calls) == len(whole[0]) // 2 - 2  # only the starts not finished before
+    for a, b in zip(whole, again, strict=True):
+        np.testing.assert_array_equal(a, b)  # the same as one uninterrupted search
+    planner_frames(ds, encoder, keep=1, stride=20, ahead=0.5, config=CEM2, progress=False, cache=tmp_path)
+    assert len(list(tmp_path.iterdir())) == 2  # other settings: another folder, nothing taken from the first
+
+
 def test_planner_state_arguments_are_checked(pushed, encoder):
     ds = VtDataset(pushed)
     with pytest.raises(VtdataError, match="must be >= 1"):
@@ -92,8 +121,9 @@ def test_train_encoder_refines_the_scene_encoder_on_its_planner_states(pushed, t
         calls.append((ae.name, len(frames), kwargs["lr"], None if states is None else states.shape))
         return real_train(ae, frames, steps, **kwargs)
 
-    def mine(ds, encoder, keep, stride, ahead, seed=0, progress=True, config=None):
-        return real_mine(ds, encoder, keep, stride, ahead, seed=seed, progress=False, config=CEM2)
+    def mine(ds, encoder, keep, stride, ahead, seed=0, progress=True, config=None, cache=None):
+        assert cache == ds.encoder_path("scene").parent / "planner_states"
+        return real_mine(ds, encoder, keep, stride, ahead, seed=seed, progress=False, config=CEM2, cache=cache)
 
     monkeypatch.setattr(vtwm.encoders, "train_autoencoder", spy)
     monkeypatch.setattr(module, "planner_frames", mine)
@@ -106,6 +136,7 @@ def test_train_encoder_refines_the_scene_encoder_on_its_planner_states(pushed, t
     assert [c[0] for c in calls] == ["scene", "tactile", "scene"]
     assert calls[0][1] == n and calls[2][1] == n + 2 * starts  # recorded frames, then the planner's states added
     assert calls[2][3] == (n + 2 * starts, 6) and calls[2][2] < calls[0][2]  # with their positions, a lower rate
+    assert not (ds.encoder_path("scene").parent / "planner_states").exists()  # the searches' results, once saved
     first = ConvAutoencoder.load(ds.encoder_path("scene")).state_dict()
     tactile = ds.encoder_path("tactile").read_bytes()
     calls.clear()

@@ -71,6 +71,8 @@ class EncoderTrainConfig:
         planner_ahead: Time from a start state to its goal [s] (the study's subgoals are 1 s apart).
         planner_steps: Optimizer steps of each refinement, at a quarter of the first training's rate.
         planner_rounds: Refinements, each mining the states the encoder refined so far is fooled by.
+            The searches keep each finished start state in ``DIR/encoders/planner_states/`` until the
+            encoders are saved, so an interrupted refinement resumes its search.
         refine: Do not train from scratch: start from the encoders already saved in the (first)
             dataset and only refine the scene encoder (the tactile one is kept as it is).
     """
@@ -226,13 +228,9 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         models["scene"].eval()
         for k, ds in enumerate(datasets):
             ends, points, _, _ = planner_frames(
-                ds,
-                models["scene"],
-                config.planner_states,
-                config.planner_stride,
-                config.planner_ahead,
-                seed=config.seed,
-            )
+                ds, models["scene"], config.planner_states, config.planner_stride, config.planner_ahead,
+                seed=config.seed, cache=_planner_cache(ds),
+            )  # fmt: skip
             scene += list(resize_frames(ends, config.scene_hw))
             add_states(points, ds, k)
         state = _padded(states)
@@ -246,7 +244,14 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         for path in paths[name][1:]:
             path.parent.mkdir(exist_ok=True)
             shutil.copyfile(paths[name][0], path)
+    for ds in datasets:  # the searches' results only served to resume them
+        shutil.rmtree(_planner_cache(ds), ignore_errors=True)
     return paths
+
+
+def _planner_cache(ds: VtDataset) -> Path:
+    """Where the planner-state searches keep each finished start state until the encoders are saved."""
+    return ds.encoder_path("scene").parent / "planner_states"
 
 
 def _padded(states: list[np.ndarray]) -> np.ndarray:

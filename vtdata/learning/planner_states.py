@@ -16,7 +16,11 @@ their true positions, the metric loss learns to tell them from it.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import logging
+import os
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -30,6 +34,8 @@ from vtwm.encoders.base import FrameEncoder
 
 logger = logging.getLogger(__name__)
 
+Result = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # frames, points, costs, gaps of one start state
+
 
 def planner_frames(
     ds: VtDataset,
@@ -40,6 +46,7 @@ def planner_frames(
     seed: int = 0,
     progress: bool = True,
     config: CEMConfig | None = None,
+    cache: Path | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The end frames of the ``keep`` lowest-cost candidates of a latent-cost CEM per start state.
 
@@ -56,6 +63,9 @@ def planner_frames(
         seed: Seed of CEM's sampling (each start adds its index).
         progress: Show a progress bar over start states.
         config: CEM's sizes (None: the paper's).
+        cache: A folder to keep each start state's result in as it finishes (under a key of the
+            encoder's identity and these settings), so an interrupted search resumes where it stopped;
+            None: nothing kept.
 
     Returns:
         ``frames (N, H, W, 3)`` uint8 at the recording's camera size, ``points (N, O + 1, 3)`` (each
@@ -86,6 +96,11 @@ def planner_frames(
     starts = [(e, t) for e, a in enumerate(actions) for t in range(0, len(a) - gap, stride)]
     if not starts:
         raise VtdataError(f"{ds.root}: no episode is longer than {ahead:g} s, so no start state has a goal")
+    if cache is not None:
+        key = json.dumps([encoder.identity, keep, stride, ahead, seed, dataclasses.asdict(config)], sort_keys=True)
+        cache = cache / hashlib.sha256(key.encode()).hexdigest()[:16]
+        cache.mkdir(parents=True, exist_ok=True)
+    kept: dict[tuple[int, int], Result | None] = {start: _load(cache, start) for start in starts} if cache else {}
     cfg = ds.env_config(render_camera=False, render_tactile=False)
     env = SimEnv(ds.task, cfg)
     camera = SceneCamera(env.model, SCENE_CAMERA, cfg.camera_height, cfg.camera_width)
@@ -96,15 +111,14 @@ def planner_frames(
         objects = np.asarray(env.task.environment_state(env.data), np.float64).reshape(-1, 7)[:, :3]
         return camera.render(env.data, env.task.decorate_scene), np.vstack([objects, env.data.site_xpos[palm][None]])
 
-    frames: list[np.ndarray] = []
-    points: list[np.ndarray] = []
-    costs: list[float] = []
-    gaps: list[float] = []
     bar = tqdm(total=len(starts), desc=f"planner states of {ds.root.name}", disable=not progress)
     try:
         for e in sorted({e for e, _ in starts}):
+            wanted = {t for k, t in starts if k == e and kept.get((k, t)) is None}
+            bar.update(sum(k == e for k, _ in starts) - len(wanted))  # done before
+            if not wanted:
+                continue
             hand = float(env.reset(ds.record(e).seed).hand_state)  # the hand's closure in the frame now
-            wanted = {t for k, t in starts if k == e}
             snapshots, goals = {}, {}
             for t, action in enumerate(actions[e]):
                 if t in wanted:
@@ -135,20 +149,45 @@ def planner_frames(
 
                 run = dataclasses.replace(config, seed=seed + starts.index((e, t)))
                 cem(cost, PLAN_DIM, run, run.initial_mean(PLAN_DIM, goal_hand))
-                for value, frame, where in seen:
-                    costs.append(value)
-                    frames.append(frame)
-                    points.append(where)
-                    gaps.append(float(np.linalg.norm(where - goal_points, axis=1).sum()))
-                env.restore(snapshots[t], observe=False)
+                kept[(e, t)] = result = (
+                    np.stack([f for _, f, _ in seen]),
+                    np.stack([q for _, _, q in seen]),
+                    np.asarray([v for v, _, _ in seen]),
+                    np.asarray([np.linalg.norm(q - goal_points, axis=1).sum() for _, _, q in seen]),
+                )
+                if cache is not None:
+                    _save(cache, (e, t), result)
                 bar.update()
-                bar.set_postfix(gap_cm=f"{100 * np.median(gaps):.1f}")
+                bar.set_postfix(gap_cm=f"{100 * np.median(result[3]):.1f}")
     finally:
         bar.close()
         camera.close()
         env.close()
+    results = [kept[start] for start in starts]
+    frames, points, costs, gaps = (np.concatenate([r[i] for r in results if r is not None]) for i in range(4))
     logger.info(
         "%d planner states from %d starts of %s: median %.1f cm from their goals",
         len(frames), len(starts), ds.root, 100 * float(np.median(gaps)),
     )  # fmt: skip
-    return np.stack(frames), np.stack(points), np.asarray(costs), np.asarray(gaps)
+    return frames, points, costs, gaps
+
+
+def _path(cache: Path, start: tuple[int, int]) -> Path:
+    return cache / f"episode_{start[0]:06d}_frame_{start[1]:06d}.npz"
+
+
+def _load(cache: Path, start: tuple[int, int]) -> Result | None:
+    """One start state's kept result, or None when it has not finished."""
+    path = _path(cache, start)
+    if not path.is_file():
+        return None
+    with np.load(path) as f:
+        return f["frames"], f["points"], f["costs"], f["gaps"]
+
+
+def _save(cache: Path, start: tuple[int, int], result: Result) -> None:
+    """Write one start state's result whole or not at all (a temporary file renamed)."""
+    path = _path(cache, start)
+    part = path.with_suffix(".part.npz")
+    np.savez(part, frames=result[0], points=result[1], costs=result[2], gaps=result[3])
+    os.replace(part, path)
