@@ -164,6 +164,14 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
     from vtwm.encoders import ConvAEConfig, ConvAutoencoder, resize_frames, train_autoencoder
 
     datasets = [VtDataset(r) for r in config.datasets]
+    models: dict[str, ConvAutoencoder] = {}
+    if config.refine:  # checked before any frame is read
+        models = {name: ConvAutoencoder.load(datasets[0].encoder_path(name)) for name in ("scene", "tactile")}
+        if tuple(models["scene"].config.input_hw) != tuple(config.scene_hw):
+            raise VtdataError(
+                f"--refine: the saved scene encoder sees {models['scene'].config.input_hw}, not --scene-hw "
+                f"{' '.join(map(str, config.scene_hw))}; pass its size"
+            )
     scene: list[np.ndarray] = []
     tactile: list[np.ndarray] = []
     weights: list[np.ndarray] = []
@@ -210,15 +218,7 @@ def train_encoders(config: EncoderTrainConfig) -> dict[str, list[Path]]:
         )  # fmt: skip
         logger.info("%s autoencoder: loss %.4f -> %.4f on %d frames", ae.name, history[0], history[-1], len(frames))
 
-    if config.refine:
-        models = {name: ConvAutoencoder.load(datasets[0].encoder_path(name)) for name in ("scene", "tactile")}
-        if tuple(models["scene"].config.input_hw) != tuple(config.scene_hw):
-            raise VtdataError(
-                f"--refine: the saved scene encoder sees {models['scene'].config.input_hw}, not --scene-hw "
-                f"{' '.join(map(str, config.scene_hw))}; pass its size"
-            )
-    else:
-        models = {}
+    if not config.refine:
         for name, frames, hw in (("scene", scene, config.scene_hw), ("tactile", tactile, config.tactile_hw)):
             models[name] = ConvAutoencoder(ConvAEConfig(input_hw=hw), name)
             fit(models[name], frames, config.steps, name == "scene")
