@@ -40,6 +40,8 @@ KEEP = 12
 
 
 def summary(cm: np.ndarray) -> dict:
+    if not len(cm):  # e.g. no start on the path when --stride is longer than the episodes
+        return {"n": 0}
     return {"n": len(cm), "mean_cm": round(float(cm.mean()), 2), "median_cm": round(float(np.median(cm)), 2),
             "min_cm": round(float(cm.min()), 2), "max_cm": round(float(cm.max()), 2),
             "within_2cm": int((cm <= 2.0).sum())}  # fmt: skip
