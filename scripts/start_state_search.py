@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from vtdata.dataset.reader import VtDataset
-from vtdata.learning.planner_states import planner_frames
+from vtdata.learning.planner_states import planner_frames, start_states
 from vtwm.cem import CEMConfig
 from vtwm.encoders import ConvAutoencoder
 
@@ -69,8 +69,7 @@ def main() -> None:
         ds, encoder, KEEP, args.stride, args.ahead, config=cem, cache=args.out.with_suffix(".starts")
     )  # each start's KEEP states, ascending in latent cost
     lengths = [len(ds.episode(e, []).columns["frame_index"]) for e in range(ds.total_episodes)]
-    gap = round(args.ahead * ds.fps)
-    starts = [[e, t] for e, n in enumerate(lengths) for t in range(0, n - gap, args.stride)]
+    starts = [list(s) for s in start_states(lengths, round(args.ahead * ds.fps), args.stride)]  # as searched
     top = 100 * gaps.reshape(len(starts), KEEP)[:, 0]  # the executed candidate's distance [cm]
     reset = np.array([t == 0 for _, t in starts])
     row = {

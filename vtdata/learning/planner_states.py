@@ -80,7 +80,8 @@ def planner_frames(
     from teleop.names import PALM_SITE
     from teleop.rollout import BatchRollout
     from teleop.scene import SCENE_CAMERA
-    from vtwm.cem import PLAN_DIM, ActionScale, cem
+    from vtdata.eval.planners import object_positions
+    from vtwm.cem import PLAN_DIM, ActionScale, cem, latent_goal_cost
 
     if keep < 1 or stride < 1 or ahead <= 0:
         raise VtdataError(
@@ -93,7 +94,7 @@ def planner_frames(
     episodes = [ds.episode(e, []).columns for e in range(ds.total_episodes)]
     actions = [np.stack(list(c[schema.ACTION_KEY])).astype(np.float32) for c in episodes]  # (T, 8) each
     scale = ActionScale.from_chunks(action_chunks(actions, ds.fps, PLAN_RATE))
-    starts = [(e, t) for e, a in enumerate(actions) for t in range(0, len(a) - gap, stride)]
+    starts = start_states([len(a) for a in actions], gap, stride)
     if not starts:
         raise VtdataError(f"{ds.root}: no episode is longer than {ahead:g} s, so no start state has a goal")
     if cache is not None:
@@ -108,7 +109,7 @@ def planner_frames(
     palm = env.model.site(PALM_SITE).id
 
     def look() -> tuple[np.ndarray, np.ndarray]:  # the scene frame and the points of env's state now
-        objects = np.asarray(env.task.environment_state(env.data), np.float64).reshape(-1, 7)[:, :3]
+        objects = object_positions(env.task.environment_state(env.data))
         return camera.render(env.data, env.task.decorate_scene), np.vstack([objects, env.data.site_xpos[palm][None]])
 
     bar = tqdm(total=len(starts), desc=f"planner states of {ds.root.name}", disable=not progress)
@@ -132,16 +133,21 @@ def planner_frames(
                     goal = encoder.encode(torch.from_numpy(goal_frame[None]))[0]  # (Sv, Dv)
                 seen: list[tuple[float, np.ndarray, np.ndarray]] = []  # (latent cost, frame, points)
 
-                def cost(plan: torch.Tensor, state=snapshots[t], goal=goal, seen=seen) -> torch.Tensor:
-                    chunks = scale.to_chunks(plan)  # (P, H, A, 8)
+                ends: list[tuple[np.ndarray, np.ndarray]] = []  # the last iteration's candidates
+
+                def rollout(chunks: torch.Tensor, state=snapshots[t], ends=ends) -> torch.Tensor:  # (P, H, A, 8)
                     batch.run(state, chunks.reshape(chunks.shape[0], -1, 8).numpy().astype(np.float64))
-                    ends = []
+                    ends.clear()
                     for p in range(chunks.shape[0]):
                         batch.load(p)
                         ends.append(look())
-                    with torch.no_grad():
-                        latents = encoder.encode(torch.from_numpy(np.stack([f for f, _ in ends])))  # (P, Sv, Dv)
-                    values = (latents - goal).flatten(1).norm(dim=1)  # (P,), as vtwm.cem.latent_goal_cost
+                    with torch.no_grad():  # the last frames' latents, as the oracle's imagined ones (P, 1, Sv, Dv)
+                        return encoder.encode(torch.from_numpy(np.stack([f for f, _ in ends])))[:, None]
+
+                latent = latent_goal_cost(rollout, goal, scale)  # the oracle planner's cost
+
+                def cost(plan: torch.Tensor, latent=latent, ends=ends, seen=seen) -> torch.Tensor:
+                    values = latent(plan)  # (P,)
                     seen.extend((float(v), f, q) for v, (f, q) in zip(values, ends, strict=True))
                     seen.sort(key=lambda s: s[0])
                     del seen[keep:]
@@ -170,6 +176,12 @@ def planner_frames(
         len(frames), len(starts), ds.root, 100 * float(np.median(gaps)),
     )  # fmt: skip
     return frames, points, costs, gaps
+
+
+def start_states(lengths: list[int], gap: int, stride: int) -> list[tuple[int, int]]:
+    """``(episode, frame)`` of every ``stride``-th frame that has a recorded frame ``gap`` frames later, for
+    episodes of ``lengths`` frames: where :func:`planner_frames` searches from, in its order."""
+    return [(e, t) for e, n in enumerate(lengths) for t in range(0, n - gap, stride)]
 
 
 def _path(cache: Path, start: tuple[int, int]) -> Path:
