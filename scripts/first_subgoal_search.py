@@ -3,7 +3,7 @@ executed plan ends from the subgoal's state, and why (the wrist's rotation, the 
 
 Usage:
     python scripts/first_subgoal_search.py --dataset STUDY/data/push --seeds 10000 10001 \
-        --settings 1:2 2:4 1:2:10:2 [--cost latent|privileged] [--subgoal-every 1.0] [--out rows.jsonl]
+        --settings 1:2 2:4 1:2:10:2 [--cost latent|privileged] [--subgoal-every 1.0] [--wrist-weight 1] [--out rows.jsonl]
 
 Each setting is ``init_std:bound[:iterations[:noise_beta]]`` (CEM's initial spread and clip in plan units, its
 iterations, its noise color; the paper's: ``1:2:10:0``). The planning episode is the paper protocol's with
@@ -59,6 +59,7 @@ def main() -> None:
     parser.add_argument("--settings", type=setting, nargs="+", default=[setting("1:2")])
     parser.add_argument("--cost", default="latent", choices=["latent", "privileged"])
     parser.add_argument("--subgoal-every", type=float, default=1.0)
+    parser.add_argument("--wrist-weight", type=float, default=0.0, help="eval-plan --wrist-weight (0: none)")
     parser.add_argument("--out", type=Path, default=Path("first_subgoal_search.jsonl"))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -69,29 +70,31 @@ def main() -> None:
     encoder = oracle_encoder(root)
     env = SimEnv(task, dataset.env_config(render_tactile=True))
     base = CEMConfig(hand_init="goal", hand_constant=True)
-    key = ("cost", "seed", "init_std", "bound", "iterations", "noise_beta")
+    key = ("cost", "wrist_weight", "seed", "init_std", "bound", "iterations", "noise_beta")
     done = (
-        {tuple(r[k] for k in key) for r in map(json.loads, args.out.read_text().splitlines())}
+        {tuple(r.get(k, 0.0) for k in key) for r in map(json.loads, args.out.read_text().splitlines())}
         if args.out.exists()
         else set()
     )
     for seed in args.seeds:
         cfg = PlanEvalConfig(task=task, cem=base, protocol="paper", subgoal_every=args.subgoal_every,
-                             action_scale="task", cost=args.cost)  # fmt: skip
+                             action_scale="task", cost=args.cost, wrist_weight=args.wrist_weight)  # fmt: skip
         demo = setup_trial(env, cfg, seed)
         subgoal = demo.subgoals[0]
         assert subgoal.frame.scene is not None
         goal = Goal.of_frame(encoder.encode_scene(subgoal.frame.scene), subgoal.frame)
         for init_std, bound, iterations, beta in args.settings:
-            if (args.cost, seed, init_std, bound, iterations, beta) in done:
+            if (args.cost, args.wrist_weight, seed, init_std, bound, iterations, beta) in done:
                 continue
             cem = dataclasses.replace(base, init_std=init_std, bound=bound, iterations=iterations, noise_beta=beta)
             planner = make_planner("oracle", dataclasses.replace(cfg, cem=cem), root, scale)
-            frame = env.restore(demo.start.state)
+            restored = env.restore(demo.start.state)
+            assert restored is not None  # observed: the frame is rendered
+            frame = restored
             start = state_distance(frame.wrist_pos, frame.env_state, goal)
             start_rotation = rotation_deg(frame.wrist_quat, subgoal.frame.wrist_quat)
             t0 = time.perf_counter()
-            obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot())
+            obs = Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot(), (frame.wrist_pos, frame.wrist_quat))
             result = planner.plan(obs, goal, cem.horizon, seed * 1000, hand=goal.hand)
             seconds = time.perf_counter() - t0
             for step in scale.to_chunks(result.actions):  # executed open loop, as a trial does
@@ -100,7 +103,7 @@ def main() -> None:
             planner.close()
             assert frame.scene is not None
             row = {
-                "cost": args.cost, "seed": seed, "phase": subgoal.phase, "init_std": init_std, "bound": bound,
+                "cost": args.cost, "wrist_weight": args.wrist_weight, "seed": seed, "phase": subgoal.phase, "init_std": init_std, "bound": bound,
                 "iterations": iterations, "noise_beta": beta, "start_m": round(start, 4),
                 "final_m": round(state_distance(frame.wrist_pos, frame.env_state, goal), 4),
                 "reached": bool(reached(frame, goal)), "plan_cost": round(result.cost, 3),

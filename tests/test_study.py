@@ -52,7 +52,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -106,6 +106,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     smooth = Study(StudyConfig(out=tmp_path, noise_beta=2.0), progress=False)
     assert smooth._plan("push", "vt") and seen[-1].cem.noise_beta == 2.0
     assert (tmp_path / "reports" / "plan-noise-2" / "push" / "vt.json").is_file()
+    # --wrist-weight: every planner's cost counts the commanded wrist pose, in its own folder
+    assert all(c.wrist_weight == 0.0 for c in seen)
+    wrist = Study(StudyConfig(out=tmp_path, action_scale="task", wrist_weight=1.0), progress=False)
+    assert wrist._plan("push", "copy-last") and seen[-1].wrist_weight == 1.0
+    assert (tmp_path / "reports" / "plan-scale-task-wrist-1" / "push" / "copy-last.json").is_file()
     # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
     # is not taken for an H = 3 one)
     assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
@@ -125,6 +130,8 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(hand_init="open")
     with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
         StudyConfig(subgoal_every=-1.0)
+    with pytest.raises(VtdataError, match="wrist_weight must be >= 0"):
+        StudyConfig(wrist_weight=-1.0)
     with pytest.raises(VtdataError, match="Valid: shared, task"):
         StudyConfig(action_scale="push")
 
@@ -215,6 +222,7 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(tmp_path / "plan-population-72-iterations-20-horizon-6") == {
         "population-72", "iterations-20", "horizon-6"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
+    assert option_parts(tmp_path / "plan-scale-task-noise-2-wrist-0.5") == {"scale-task", "noise-2", "wrist-0.5"}
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 

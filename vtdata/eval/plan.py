@@ -75,6 +75,9 @@ class PlanEvalConfig:
             imagined tactile latents to the goal frame's: a world model that imagines touch, VT-WM, or the oracle).
         touch_weight: Weight of the touch term of ``latent+touch`` (1: an equal per-element error weighs
             the same in both streams).
+        wrist_weight: Add this times the wrist term to every planner's cost: how far the plan's commanded
+            wrist pose ends from the subgoal frame's, in reach units (1: 3 cm or 30 degrees; see
+            :mod:`vtwm.wrist_cost`). The robot's own proprioception, no model needed. 0: none, the paper's.
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
@@ -101,6 +104,7 @@ class PlanEvalConfig:
     subgoals: tuple[str, ...] = ()
     cost: str = field(default="latent", metadata={"choices": COSTS})
     touch_weight: float = 1.0
+    wrist_weight: float = 0.0
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
     exact_rollout: bool = False
@@ -122,6 +126,8 @@ class PlanEvalConfig:
             raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
         if not self.touch_weight > 0:
             raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
+        if not self.wrist_weight >= 0:
+            raise VtdataError(f"--wrist-weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
@@ -206,12 +212,14 @@ class _Context:
         self.vision, self.tactile = self.vision[-self.size :], self.tactile[-self.size :]
         self.chunks = self.chunks[-(self.size - 1) :] if self.size > 1 else []
 
-    def observation(self, sim: SimState | None = None) -> Observation:
+    def observation(
+        self, sim: SimState | None = None, wrist: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> Observation:
         vision = torch.stack(self.vision)
         present = [t for t in self.tactile if t is not None]
         tactile = torch.stack(present) if present and len(present) == len(self.tactile) else None
         past = torch.stack(self.chunks) if self.chunks else torch.zeros(0, self.chunk_len, 8)
-        return Observation(vision, tactile, past, sim)
+        return Observation(vision, tactile, past, sim, wrist)
 
 
 def run_trial(
@@ -246,7 +254,8 @@ def run_trial(
             left = horizon
             while left > 0:
                 t0 = time.perf_counter()
-                obs = context.observation(env.snapshot() if isinstance(planner, OraclePlanner) else None)
+                sim = env.snapshot() if isinstance(planner, OraclePlanner) else None
+                obs = context.observation(sim, (frame.wrist_pos, frame.wrist_quat))
                 hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
                 result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand)
                 plan_time += time.perf_counter() - t0
@@ -307,7 +316,16 @@ def make_planner(
     live: LiveEncoder | None = None,
 ) -> Planner:  # fmt: skip
     """The planner ``spec`` names: a loaded checkpoint's model, ``oracle``, ``copy-last`` or ``random``
-    (the oracle's ``latent+touch`` cost encodes touch with ``live``, a :class:`LiveEncoder` with touch)."""
+    (the oracle's ``latent+touch`` cost encodes touch with ``live``, a :class:`LiveEncoder` with touch),
+    with ``cfg.wrist_weight``'s wrist term."""
+    planner = _planner(spec, cfg, root, scale, ckpt_model, live)
+    planner.wrist_weight = cfg.wrist_weight
+    return planner
+
+
+def _planner(
+    spec: str, cfg: PlanEvalConfig, root: Path, scale: ActionScale, ckpt_model: object, live: LiveEncoder | None
+) -> Planner:
     tactile_model = getattr(getattr(ckpt_model, "config", None), "use_tactile", False)
     if cfg.cost == "latent+touch" and not (tactile_model or spec == "oracle"):
         raise VtdataError(

@@ -37,6 +37,7 @@ from vtwm.cem import (
 )
 from vtwm.encoders.base import FrameEncoder
 from vtwm.model import WorldModel
+from vtwm.wrist_cost import with_wrist_term
 
 Cost = Callable[[torch.Tensor], torch.Tensor]
 REFERENCES = ("oracle", "copy-last", "random")  # --checkpoint names that are not checkpoint files
@@ -55,6 +56,7 @@ class Goal:
         objects: Object positions then [m] ``(O, 3)``.
         hand: Hand closure then (0 open .. 1 closed); the planner's hand under ``--hand-init goal``.
         touch: Tactile latents ``(St, Dt)`` of the goal frame (for ``--cost latent+touch``), or None.
+        wrist_quat: Wrist orientation then (w, x, y, z) ``(4,)`` (for ``--wrist-weight``), or None.
     """
 
     latent: torch.Tensor
@@ -62,11 +64,13 @@ class Goal:
     objects: np.ndarray
     hand: float = 0.0
     touch: torch.Tensor | None = None
+    wrist_quat: np.ndarray | None = None
 
     @classmethod
     def of_frame(cls, latent: torch.Tensor, frame: Frame) -> Goal:
         wrist, objects = frame.wrist_pos.astype(np.float64).copy(), object_positions(frame.env_state)
-        return cls(latent, wrist, objects, float(frame.hand_state))
+        quat = frame.wrist_quat.astype(np.float64).copy()
+        return cls(latent, wrist, objects, float(frame.hand_state), wrist_quat=quat)
 
 
 def object_positions(env_state: np.ndarray) -> np.ndarray:
@@ -96,12 +100,15 @@ class Observation:
         tactile: Context tactile latents ``(C, St, Dt)``, or None.
         past: The ``C - 1`` action chunks executed between the context frames ``(C-1, A, 8)``.
         sim: The simulator's state now (only the oracle reads it).
+        wrist: The wrist's position [m] and orientation (w, x, y, z) now, the robot's own proprioception
+            (read by the wrist term of ``--wrist-weight``), or None.
     """
 
     vision: torch.Tensor
     tactile: torch.Tensor | None
     past: torch.Tensor
     sim: SimState | None = None
+    wrist: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class Planner:
@@ -112,18 +119,34 @@ class Planner:
         config: CEM settings (its horizon is the longest plan).
         context: Context frames the planner keeps (1 for planners without a model).
         use_tactile: The planner reads tactile latents.
+
+    Attributes:
+        wrist_weight: Weight of the wrist term added to the cost (:func:`vtwm.wrist_cost.with_wrist_term`:
+            the plan's commanded wrist pose against the goal frame's); 0, the paper's way: none.
     """
 
     name = "planner"
 
     def __init__(self, scale: ActionScale, config: CEMConfig, context: int = 1, use_tactile: bool = False) -> None:
         self.scale, self.config, self.context, self.use_tactile = scale, config, context, use_tactile
+        self.wrist_weight = 0.0
 
     def plan(self, obs: Observation, goal: Goal, horizon: int, seed: int, hand: float | None = None) -> CEMResult:
         """Best plan ``(horizon, 7)`` in plan units; ``hand``: the hand's closure now (0..1), CEM's
         initial hand mean with ``hand_init="hold"``."""
         cfg = dataclasses.replace(self.config, horizon=horizon, seed=seed)
-        return cem(self.batched_cost(obs, goal), PLAN_DIM, cfg, cfg.initial_mean(PLAN_DIM, hand))
+        return cem(self.cost(obs, goal), PLAN_DIM, cfg, cfg.initial_mean(PLAN_DIM, hand))
+
+    def cost(self, obs: Observation, goal: Goal) -> Cost:
+        """What CEM minimizes: :meth:`batched_cost`, plus the wrist term when ``wrist_weight`` > 0."""
+        base = self.batched_cost(obs, goal)
+        if not self.wrist_weight:
+            return base
+        if obs.wrist is None or goal.wrist_quat is None:
+            raise ValueError(
+                "the wrist term needs the wrist pose now (Observation.wrist) and the goal's (Goal.wrist_quat)"
+            )
+        return with_wrist_term(base, self.scale, self.wrist_weight, obs.wrist, (goal.wrist_pos, goal.wrist_quat))
 
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
         """The cost CEM minimizes: ``(P, H, 7)`` candidates -> ``(P,)``."""

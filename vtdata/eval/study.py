@@ -89,6 +89,8 @@ class StudyConfig:
         bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
+        wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
+            frame's, this much (eval-plan --wrist-weight); 0, the paper's: images only.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -124,6 +126,7 @@ class StudyConfig:
     init_std: float = 1.0
     bound: float = 2.0
     noise_beta: float = 0.0
+    wrist_weight: float = 0.0
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -158,6 +161,8 @@ class StudyConfig:
             raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
         if not self.subgoal_every >= 0:
             raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
+        if not self.wrist_weight >= 0:
+            raise VtdataError(f"wrist_weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
         from vtwm.cem import CEMConfig, CEMError
 
         try:  # CEM's own checks of its sizes, spread, clip and noise
@@ -172,7 +177,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|noise)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
 )
 
 
@@ -232,6 +237,8 @@ class Study:
             parts.append(f"bound-{c.bound:g}")
         if c.noise_beta:
             parts.append(f"noise-{c.noise_beta:g}")
+        if c.wrist_weight:
+            parts.append(f"wrist-{c.wrist_weight:g}")
         for name, paper in (("population", 36), ("iterations", 10), ("horizon", 12)):
             if getattr(c, name) != paper:
                 parts.append(f"{name}-{getattr(c, name)}")
@@ -394,7 +401,7 @@ class Study:
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
-                             mpc=c.mpc)  # fmt: skip
+                             mpc=c.mpc, wrist_weight=c.wrist_weight)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
