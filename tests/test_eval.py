@@ -111,6 +111,26 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
     assert "train-wm" in capsys.readouterr().err
 
 
+def test_the_wrist_term_reaches_every_planner_and_is_named_in_the_report(runs):
+    """--wrist-weight: copy-last (whose latent cost is flat) then heads for the goal's wrist; a world model takes it too."""
+    small = ["--trials", "2", "--attempts", "1", "--population", "16", "--iterations", "3", "--horizon", "3"]
+    small += ["--protocol", "final", "--max-demo-seconds", "2", "--dataset", str(runs["data"])]
+    ends = {}
+    for weight in ("0", "3"):
+        out = runs["root"] / "wrist" / f"copy-{weight}.json"
+        argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", *small, "--wrist-weight", weight]
+        assert cli_main([*argv, "--out", str(out)]) == 0
+        model = json.loads(out.read_text())["models"]["copy-last"]
+        assert model["wrist_weight"] == float(weight)
+        ends[weight] = np.mean([t["subgoals"][0]["final_distance_m"] for t in model["per_trial"]])
+    assert ends["3"] < ends["0"], ends  # the same seeds and goals: the wrist term moves the wrist to the goal's
+    assert "| copy-last, wrist term x3 |" in out.with_suffix(".md").read_text()
+    out = runs["root"] / "wrist" / "vt.json"
+    argv = ["eval-plan", "--task", "push", "--checkpoint", str(runs["vt"]), *small, "--wrist-weight", "1"]
+    assert cli_main([*argv, "--out", str(out)]) == 0
+    assert "| world model, touch, wrist term x1 |" in out.with_suffix(".md").read_text()
+
+
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):
     out = runs["root"] / "touch" / "report.json"
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]

@@ -168,9 +168,10 @@ def plan_markdown(report: dict) -> str:
 
 def _inputs(result: dict) -> str:
     planner = result.get("planner", "world model")
+    wrist = f", wrist term x{result['wrist_weight']:g}" if result.get("wrist_weight") else ""
     if planner == "world model":
-        return "world model, touch" if result["use_tactile"] else "world model, vision only"
-    return f"{planner} ({result.get('cost', 'latent')} cost)" if planner == "oracle" else planner
+        return ("world model, touch" if result["use_tactile"] else "world model, vision only") + wrist
+    return f"{planner} ({result.get('cost', 'latent')} cost{wrist})" if planner == "oracle" else planner + wrist
 
 
 def plan_plot(report: dict) -> tuple:

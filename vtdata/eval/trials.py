@@ -63,11 +63,19 @@ def evaluate_plans(
         _run_trials(spec, cfg, dataset, todo, progress, trace, trials.add)
     rows = [trials.rows[k] for k in range(cfg.trials)]
     assert trials.about is not None
-    return summarize(spec, rows, trials.about, cfg.protocol, cfg.cost, cfg.workers, time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    return summarize(spec, rows, trials.about, cfg.protocol, cfg.cost, cfg.workers, wall, cfg.wrist_weight)
 
 
 def summarize(
-    spec: str, rows: list[dict], about: dict, protocol: str, cost: str, workers: int = 1, wall_s: float = float("nan")
+    spec: str,
+    rows: list[dict],
+    about: dict,
+    protocol: str,
+    cost: str,
+    workers: int = 1,
+    wall_s: float = float("nan"),
+    wrist_weight: float = 0.0,
 ) -> dict:
     """The per-model part of a report from its trials' rows (all of them, or those finished so far).
 
@@ -79,6 +87,7 @@ def summarize(
         cost: latent or privileged.
         workers: Processes that ran the trials.
         wall_s: Wall time of the evaluation [s].
+        wrist_weight: The weight of the wrist term in the planner's cost (0: none).
     """
     successes = sum(r["success"] for r in rows)
     subgoals = [s for r in rows for s in r["subgoals"]]
@@ -101,6 +110,7 @@ def summarize(
         "trained_on_task": about["trained_on_task"],
         "protocol": protocol,
         "cost": cost,
+        "wrist_weight": wrist_weight,
     }
 
 
