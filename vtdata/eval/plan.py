@@ -77,7 +77,8 @@ class PlanEvalConfig:
             the same in both streams).
         wrist_weight: Add this times the wrist term to every planner's cost: how far the plan's commanded
             wrist pose ends from the subgoal frame's, in reach units (1: 3 cm or 30 degrees; see
-            :mod:`vtwm.wrist_cost`). The robot's own proprioception, no model needed. 0: none, the paper's.
+            :mod:`vtwm.wrist_cost`). The robot's own proprioception, no model needed (``random`` searches
+            nothing, so draws its plans as without it). 0: none, the paper's.
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
