@@ -34,7 +34,7 @@ def test_changed_flags_reproduce_a_config_through_its_cli():
 
     from vtdata.cli import study
     from vtdata.cli.fields import changed_flags, from_args
-    from vtdata.eval.study import StudyConfig
+    from vtdata.eval.study_config import StudyConfig
 
     cfg = StudyConfig(out="s", tasks=["push", "wipe_cloth"], trials=3, failure_rate=0.5, objective="pixels")
     flags = changed_flags(cfg, skip=("out",))

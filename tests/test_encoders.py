@@ -190,7 +190,7 @@ def test_bad_settings_and_missing_weights_are_clear(tmp_path):
     with pytest.raises(VtwmError, match="divisible by 2\\*\\*levels = 16"):
         ConvAEConfig(input_hw=(50, 64))
     from vtdata.errors import VtdataError
-    from vtdata.eval.study import StudyConfig
+    from vtdata.eval.study_config import StudyConfig
     from vtdata.learning.encoders import EncoderTrainConfig
 
     # refused at the command's start, before a frame is read or a stage runs

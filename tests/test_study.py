@@ -57,7 +57,8 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
-    from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig
 
     assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
     paper, study_defaults = vtwm.cem.CEMConfig(), StudyConfig()  # the study's CEM defaults are the paper's
@@ -141,7 +142,8 @@ def test_the_encoders_stage_passes_the_planner_state_refinement(tmp_path, monkey
     import vtdata.dataset.reader
     import vtdata.learning.encoders
     from vtdata.errors import VtdataError
-    from vtdata.eval.study import Study, StudyConfig
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import StudyConfig
 
     class Untrained:  # a dataset without encoders
         def __init__(self, root):
@@ -168,7 +170,8 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
     import time
 
     import vtdata.eval.study as study_mod
-    from vtdata.eval.study import Study, StudyConfig
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import StudyConfig
 
     monkeypatch.setattr(study_mod, "CLOCK_EVERY", 0.05)
     study = Study(StudyConfig(out=tmp_path), progress=False)
@@ -205,7 +208,7 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
 def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_extends(tmp_path):
     """scale-task against the paper's, scale-task-touch-cost against scale-task, over the seeds both ran;
     a running trial log counts its finished trials; an option no folder below ran is shown unpaired."""
-    from vtdata.eval.study import option_parts
+    from vtdata.eval.study_config import option_parts
     from vtdata.eval.study_report import options_comparison
     from vtdata.eval.trial_log import TrialLog
 
@@ -226,7 +229,8 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 
-    from vtdata.eval.study import ACTION_SCALES, HAND_INITS, Study, StudyConfig
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig
 
     seen = {}
     for hand, constant, every, scale, touch, mpc, spread, sizes in itertools.product(
@@ -279,7 +283,8 @@ def test_every_recording_of_a_study_takes_the_settings_of_its_first(tmp_path, mo
     import vtdata.collect.record
     import vtdata.dataset.reader
     from teleop.env_config import EnvConfig
-    from vtdata.eval.study import Study, StudyConfig
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import StudyConfig
 
     began = EnvConfig(hand_visual="mesh")
     recorded = {"press_button"}

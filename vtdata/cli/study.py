@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from vtdata.cli.fields import add_fields, from_args
-from vtdata.eval.study import STAGES, StudyConfig
+from vtdata.eval.study_config import STAGES, StudyConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -19,173 +19,20 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 import shutil
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from teleop.env_config import EnvConfig
 from vtdata.errors import VtdataError
 from vtdata.eval.stage_times import StageClock, StageTimes
+from vtdata.eval.study_config import OPTION_STAGES, STAGES, StudyConfig
 
 logger = logging.getLogger(__name__)
 
-HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
-ACTION_SCALES = ("shared", "task")  # as vtdata.eval.plan.ACTION_SCALES
-STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
-PLANNERS = ("oracle", "vt", "v", "copy-last")
-OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 FEELING = ("oracle", "vt")  # the planners that can score touch (--touch-cost)
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
-
-
-@dataclass
-class StudyConfig:
-    """What ``vtdata study`` runs.
-
-    Attributes:
-        out: Study folder (datasets, runs, reports); every stage skips what it finds there.
-        tasks: Training tasks.
-        episodes: Recorded demonstrations per training task (with failures).
-        failure_rate: Share of those run in a failure mode.
-        held_out: The held-out task (its demonstrations are added only for the last stage).
-        held_out_episodes: Demonstrations of the held-out task added before training continues.
-        encoder_steps: Optimizer steps of each offline autoencoder.
-        scene_hw: (height, width) the scene encoder sees [px] (train-encoder --scene-hw): 96 x 160 is
-            what let the oracle plan push through the latent cost (4/6 against 0/6 at 64 x 96, README),
-            for 2x the encoder's training time and 2.5x the world models' vision tokens.
-        objective: The scene autoencoder's objective: pixels, objects or metric (see train-encoder).
-        encoder_candidates: Candidate-state frames per start state the scene encoder also trains on
-            (train-encoder --candidates; 0: recorded frames only).
-        encoder_planner_states: After training, refine the scene encoder on the states a latent-cost
-            CEM is fooled by, this many per start state (train-encoder --planner-states, its other
-            settings at their defaults; 0: no refinement, the paper's way).
-        ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
-            first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
-        wm_steps: Optimizer steps of each world model.
-        continue_steps: Further steps when training continues with the held-out task's demonstrations.
-        batch_size: World-model windows per step.
-        val_fraction: Share of episodes held out for validation.
-        trials: Planning trials per task (seeded apart from the recordings).
-        planners: oracle, vt, v, copy-last (and random) to run.
-        population: CEM candidates per iteration.
-        iterations: CEM iterations.
-        horizon: CEM horizon in 6 Hz steps.
-        hand_init: CEM's initial hand mean (eval-plan --hand-init): zero, the paper's, or hold (the hand's
-            closure now, so a grasp is kept from one call to the next).
-        hand_constant: One hand command per plan, not per step (eval-plan --hand-constant).
-        subgoal_every: Also an intermediate subgoal from the demonstrator whenever this long has passed
-            (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
-        action_scale: CEM's action scale (eval-plan --action-scale): shared, from every training task's
-            data, the way the models are trained; or task, from the planned task's data alone.
-        touch_cost: The planners that feel (the oracle and VT-WM) plan with eval-plan's --cost
-            latent+touch: the goal frame's fingertip contacts count in the cost. V-WM and the floors keep
-            the latent cost, the only one they can score.
-        mpc: Replan after every executed 6 Hz step (eval-plan --mpc, a receding horizon) instead of
-            executing each CEM call's plan open loop, the paper's way.
-        init_std: CEM's initial spread in plan units (eval-plan --init-std); 1, the paper's.
-        bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
-        noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
-            paper's.
-        wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
-            frame's, this much (eval-plan --wrist-weight); 0, the paper's: images only.
-        threads: Physics threads of the oracle.
-        workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
-        seed: Base seed of the recordings (trials start at 10000).
-    """
-
-    out: Path = Path("study")
-    tasks: list[str] = field(default_factory=lambda: ["press_button", "push", "wipe_cloth", "stack_cubes"])
-    episodes: int = 32
-    failure_rate: float = 0.25
-    held_out: str = "rack_plate"
-    held_out_episodes: int = 20
-    encoder_steps: int = 1500
-    scene_hw: tuple[int, int] = (96, 160)
-    objective: str = "metric"
-    encoder_candidates: int = 6
-    encoder_planner_states: int = 0
-    ranking_seeds: int = 4
-    wm_steps: int = 2000
-    continue_steps: int = 500
-    batch_size: int = 16
-    val_fraction: float = 0.15
-    trials: int = 20
-    planners: list[str] = field(default_factory=lambda: list(PLANNERS))
-    population: int = 36
-    iterations: int = 10
-    horizon: int = 12
-    hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
-    hand_constant: bool = False
-    subgoal_every: float = 0.0
-    action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
-    touch_cost: bool = False
-    mpc: bool = False
-    init_std: float = 1.0
-    bound: float = 2.0
-    noise_beta: float = 0.0
-    wrist_weight: float = 0.0
-    threads: int = 2
-    workers: int = 1
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        from teleop.tasks import names
-
-        unknown = [t for t in [*self.tasks, self.held_out] if t not in names()]
-        if unknown:
-            raise VtdataError(f"Unknown task(s) {unknown}. Available tasks: {', '.join(names())}")
-        bad = [p for p in self.planners if p not in (*PLANNERS, "random")]
-        if bad:
-            raise VtdataError(f"Unknown planner(s) {bad}. Valid: {', '.join((*PLANNERS, 'random'))}")
-        from vtdata.learning.encoders import OBJECTIVES, check_frame_sizes
-
-        if self.objective not in OBJECTIVES:
-            raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
-        if min(self.encoder_candidates, self.ranking_seeds, self.encoder_planner_states) < 0:
-            raise VtdataError(
-                f"encoder_candidates, encoder_planner_states and ranking_seeds must be >= 0, got "
-                f"{self.encoder_candidates}, {self.encoder_planner_states} and {self.ranking_seeds}"
-            )
-        if self.encoder_planner_states and self.objective != "metric":
-            raise VtdataError(
-                f"--encoder-planner-states needs --objective metric (it trains latent distances on the states' "
-                f"positions), not {self.objective}"
-            )
-        if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
-            raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
-        check_frame_sizes(self.scene_hw)
-        if self.hand_init not in HAND_INITS:
-            raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
-        if not self.subgoal_every >= 0:
-            raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
-        if not self.wrist_weight >= 0:
-            raise VtdataError(f"wrist_weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
-        from vtwm.cem import CEMConfig, CEMError
-
-        try:  # CEM's own checks of its sizes, spread, clip and noise
-            CEMConfig(population=self.population, iterations=self.iterations, horizon=self.horizon,
-                      init_std=self.init_std, bound=self.bound, noise_beta=self.noise_beta)  # fmt: skip
-        except CEMError as error:
-            raise VtdataError(str(error)) from None
-        if self.action_scale not in ACTION_SCALES:
-            raise VtdataError(f"Unknown action_scale {self.action_scale!r}. Valid: {', '.join(ACTION_SCALES)}")
-        self.out = Path(self.out)
-
-
-_OPTION_PART = re.compile(
-    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
-)
-
-
-def option_parts(folder: Path) -> frozenset[str]:
-    """The planning options a plan folder was run with, from its name (``plan-hand-goal-constant-scale-task``
-    -> {hand-goal, constant, scale-task}; ``plan``, the paper's: none): the inverse of :attr:`Study.options`,
-    which names the folders."""
-    return frozenset(_OPTION_PART.findall(folder.name.removeprefix("plan")))
 
 
 class Study:

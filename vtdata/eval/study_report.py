@@ -20,7 +20,7 @@ from vtdata.eval.report import (
     wilson_interval,
     write_report,
 )
-from vtdata.eval.study import option_parts
+from vtdata.eval.study_config import option_parts
 from vtdata.eval.trials import summarize
 
 if TYPE_CHECKING:
