@@ -1,0 +1,52 @@
+"""``scripts/pair_reports.py``: reports over different seed ranges joined per planner, then paired by seed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "pair_reports.py"
+
+
+def _report(path: Path, name: str, outcomes: dict[int, bool], wrist_weight: float = 3.0) -> str:
+    trials = [{"seed": s, "success": ok, "subgoals": [{}, {}], "subgoals_reached": 2 if ok else 1}
+              for s, ok in outcomes.items()]  # fmt: skip
+    model = {"protocol": "paper", "cost": "latent", "wrist_weight": wrist_weight, "dataset": "d", "per_trial": trials}
+    path.write_text(json.dumps({"task": "push", "models": {name: model}}))
+    return str(path)
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True)
+
+
+def test_joined_reports_are_paired_over_their_shared_seeds(tmp_path: Path) -> None:
+    # a: wins 0-5 of seeds 0-9 in two reports; b: wins nothing, seeds 0-7 only
+    a1 = _report(tmp_path / "a1.json", "vt", {s: s < 4 for s in range(5)})
+    a2 = _report(tmp_path / "a2.json", "vt", {s: s == 5 for s in range(5, 10)})
+    b = _report(tmp_path / "b.json", "copy-last", {s: False for s in range(8)})
+    out = tmp_path / "pairs.json"
+    done = _run(f"vt={a1},{a2}", f"floor={b}", "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())
+    assert figures["planners"]["vt"]["successes"] == 5 and figures["planners"]["vt"]["trials"] == 10
+    assert figures["planners"]["vt"]["subgoal_rate"] == pytest.approx(15 / 20)
+    (pair,) = figures["pairs"]
+    assert (pair["seeds"], pair["only_a"], pair["only_b"], pair["neither"]) == (8, 5, 0, 3)
+    assert pair["p"] == pytest.approx(2 / 2**5)
+    assert "| vt | 5/10 |" in done.stdout
+
+
+def test_reports_that_disagree_or_overlap_are_refused(tmp_path: Path) -> None:
+    a = _report(tmp_path / "a.json", "vt", {0: True, 1: False})
+    other_weight = _report(tmp_path / "w.json", "vt", {2: True}, wrist_weight=0.0)
+    done = _run(f"vt={a},{other_weight}")
+    assert done.returncode != 0 and "wrist_weight" in done.stderr
+    done = _run(f"vt={a},{a}")
+    assert done.returncode != 0 and "seed 0" in done.stderr
+    done = _run(f"vt={a}:oracle")
+    assert done.returncode != 0 and "Available: vt" in done.stderr
