@@ -5,7 +5,8 @@ Usage:
 
 Each ``LABEL=`` names one planner: the reports after it (each one planner, or a planner picked with
 ``REPORT:NAME``) are joined over their seeds. They must be of the same task, protocol, cost, wrist weight and
-dataset, with no seed twice (the checks name what differs). Prints each planner's successes with the Wilson
+dataset, with no seed twice (the checks name what differs; a field missing from an older report is not
+compared, with a warning). Prints each planner's successes with the Wilson
 95 % interval and subgoal rate, then every pair's exact McNemar test over the seeds both were run on, as
 Markdown.
 """
@@ -47,9 +48,15 @@ def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
         fields = {"task": this_task, **{k: model.get(k) for k in SAME}}
         if first is None:
             first, origin, task = fields, where, this_task
-        elif fields != first:
-            diff = {k: (first[k], fields[k]) for k in fields if fields[k] != first[k]}
-            raise SystemExit(f"{label}: {where} differs from {origin} in {diff}")
+        else:
+            # a field an older report lacks (reports began to name the wrist weight in 8d2c7bf) is not compared
+            missing = [k for k in fields if (fields[k] is None) != (first[k] is None)]
+            for key in missing:
+                print(f"warning: {label}: {key} is missing from {where if fields[key] is None else origin}; "
+                      "not compared", file=sys.stderr)  # fmt: skip
+            diff = {k: (first[k], fields[k]) for k in fields if k not in missing and fields[k] != first[k]}
+            if diff:
+                raise SystemExit(f"{label}: {where} differs from {origin} in {diff}")
         for row in model["per_trial"]:
             if row["seed"] in rows:
                 raise SystemExit(f"{label}: seed {row['seed']} is in two of its reports ({where} and another)")

@@ -46,6 +46,12 @@ def test_reports_that_disagree_or_overlap_are_refused(tmp_path: Path) -> None:
     other_weight = _report(tmp_path / "w.json", "vt", {2: True}, wrist_weight=0.0)
     done = _run(f"vt={a},{other_weight}")
     assert done.returncode != 0 and "wrist_weight" in done.stderr
+    older = tmp_path / "older.json"  # a report from before reports named the wrist weight
+    report = json.loads(Path(other_weight).read_text())
+    del report["models"]["vt"]["wrist_weight"]
+    older.write_text(json.dumps(report))
+    done = _run(f"vt={a},{older}")
+    assert done.returncode == 0 and "wrist_weight is missing" in done.stderr
     done = _run(f"vt={a},{a}")
     assert done.returncode != 0 and "seed 0" in done.stderr
     done = _run(f"vt={a}:oracle")
