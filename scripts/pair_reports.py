@@ -42,12 +42,14 @@ def _model(spec: str) -> tuple[str, dict, str]:
 
 def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
     """The task and the per-seed trial rows of one planner over all its reports."""
-    task, rows, first, origin = None, {}, None, ""
+    rows: dict[int, dict] = {}
+    first: dict | None = None
+    origin = ""
     for spec in specs:
         this_task, model, where = _model(spec)
         fields = {"task": this_task, **{k: model.get(k) for k in SAME}}
         if first is None:
-            first, origin, task = fields, where, this_task
+            first, origin = fields, where
         else:
             # a field an older report lacks (reports began to name the wrist weight in 8d2c7bf) is not compared
             missing = [k for k in fields if (fields[k] is None) != (first[k] is None)]
@@ -61,8 +63,8 @@ def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
             if row["seed"] in rows:
                 raise SystemExit(f"{label}: seed {row['seed']} is in two of its reports ({where} and another)")
             rows[row["seed"]] = row
-    assert task is not None
-    return task, rows
+    assert first is not None
+    return first["task"], rows
 
 
 def main() -> None:
