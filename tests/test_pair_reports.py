@@ -56,3 +56,26 @@ def test_reports_that_disagree_or_overlap_are_refused(tmp_path: Path) -> None:
     assert done.returncode != 0 and "seed 0" in done.stderr
     done = _run(f"vt={a}:oracle")
     assert done.returncode != 0 and "Available: vt" in done.stderr
+
+
+def test_phases_count_each_planners_subgoal_states_in_trial_order(tmp_path: Path) -> None:
+    def goal(phase: str, reached: bool, cm: float) -> dict:
+        return {"phase": phase, "reached": reached, "final_distance_m": cm / 100}
+
+    trials = [  # the first trial has no "align": ordered by mean place in the trials, not by first sight
+        {"seed": 0, "success": True, "subgoals_reached": 2, "subgoals": [goal("grasp", True, 1), goal("place+60", True, 1)]},
+        {"seed": 1, "success": False, "subgoals_reached": 1,
+         "subgoals": [goal("grasp", True, 3), goal("align", False, 12), goal("align+30", False, 2), goal("place", False, 20)]},
+    ]  # fmt: skip
+    model = {"protocol": "paper", "cost": "latent", "wrist_weight": 3.0, "dataset": "d", "per_trial": trials}
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"task": "stack_cubes", "models": {"oracle": model}}))
+    out = tmp_path / "pairs.json"
+    done = _run(f"oracle={path}", "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    table = json.loads(out.read_text())["phases"]["oracle"]
+    assert list(table) == ["grasp", "align", "place"]
+    assert [(t["states"], t["reached"]) for t in table.values()] == [(2, 2), (2, 0), (2, 1)]
+    assert table["grasp"]["median_distance_m"] == pytest.approx(0.02)
+    assert table["align"]["median_distance_m"] == pytest.approx(0.07)
+    assert "| align | 0/2 (7.0 cm) |" in done.stdout and "exact McNemar" not in done.stdout
