@@ -17,13 +17,12 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import statistics
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vtdata.eval.report import markdown_table, mcnemar, wilson_interval
+from vtdata.eval.report import markdown_table, mcnemar, phases_table, subgoal_phases, wilson_interval
 
 SAME = ("protocol", "cost", "wrist_weight", "dataset")  # model fields that must agree within one label
 
@@ -69,26 +68,6 @@ def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
     return first["task"], rows
 
 
-def phases(trials: dict[int, dict]) -> dict[str, dict]:
-    """Per phase, in the order the trials meet them: subgoal states planned, reached, and the median
-    distance [m] the plans left to them (the wrist and the objects, as ``eval-plan`` measures it)."""
-    out: dict[str, dict] = {}
-    distances: dict[str, list[float]] = {}
-    places: dict[str, list[int]] = {}  # where in its trial each phase's subgoals come: the table's order
-    for row in trials.values():
-        for k, goal in enumerate(row["subgoals"]):
-            phase = str(goal.get("phase", f"subgoal {k}")).split("+")[0]
-            entry = out.setdefault(phase, {"states": 0, "reached": 0, "median_distance_m": None})
-            entry["states"] += 1
-            entry["reached"] += bool(goal.get("reached"))
-            places.setdefault(phase, []).append(k)
-            if goal.get("final_distance_m") is not None:
-                distances.setdefault(phase, []).append(float(goal["final_distance_m"]))
-    for phase, values in distances.items():
-        out[phase]["median_distance_m"] = statistics.median(values)
-    return {p: out[p] for p in sorted(out, key=lambda p: statistics.mean(places[p]))}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("planners", nargs="+", help="LABEL=REPORT[,REPORT...]")
@@ -131,25 +110,10 @@ def main() -> None:
         print()
         print(markdown_table(["pair", "seeds", "both", "only first", "only second", "neither", "exact McNemar p"],
                              pair_rows))  # fmt: skip
-    per_phase = {label: phases(trials) for label, trials in joined.items()}
-    order = list(dict.fromkeys(p for table in per_phase.values() for p in table))  # the first planner's order first
-    phase_rows = []
-    for phase in order:
-        cells = []
-        for label in joined:
-            entry = per_phase[label].get(phase)
-            if entry is None:
-                cells.append("-")
-                continue
-            distance = entry["median_distance_m"]
-            cells.append(
-                f"{entry['reached']}/{entry['states']}"
-                + (f" ({100 * distance:.1f} cm)" if distance is not None else "")
-            )
-        phase_rows.append([phase, *cells])
+    per_phase = {label: subgoal_phases(list(trials.values())) for label, trials in joined.items()}
     out["phases"] = per_phase
     print()
-    print(markdown_table(["phase: subgoal states reached (median distance left)", *joined], phase_rows))
+    print(phases_table(per_phase))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
 

@@ -410,6 +410,29 @@ def test_a_multi_task_plan_report_has_a_row_per_task_and_model():
     assert plan_plot(reports["push"])[0] == ["vt", "v"]  # one task: bars named by model only
 
 
+def test_the_plan_report_says_where_each_planner_stops():
+    from vtdata.eval.report import plan_markdown, plan_report
+
+    def goal(phase: str, reached: bool, cm: float) -> dict:
+        return {"phase": phase, "reached": reached, "calls": 1, "final_cost": 1.0, "final_distance_m": cm / 100}
+
+    def model(rows: list[list[dict]]) -> dict:
+        trials = [{"seed": k, "success": all(g["reached"] for g in r), "subgoals": r} for k, r in enumerate(rows)]
+        wins = sum(t["success"] for t in trials)
+        return {"use_tactile": True, "successes": wins, "success_rate": wins / len(trials), "per_trial": trials,
+                "plan_time_s": 2.0, "plan_time_per_plan_s": 1.0}  # fmt: skip
+
+    oracle = model(
+        [[goal("grasp+30", True, 1), goal("lift", True, 2)], [goal("grasp+30", True, 3), goal("lift", False, 9)]]
+    )
+    floor = model(
+        [[goal("grasp+30", False, 8), goal("lift", False, 20)], [goal("grasp+30", False, 6), goal("lift", False, 16)]]
+    )
+    md = plan_markdown(plan_report("stack_cubes", 2, False, {"oracle": oracle, "copy-last": floor}))
+    assert "Where the planners stop, stack_cubes:" in md
+    assert "| grasp | 2/2 (2.0 cm) | 0/2 (7.0 cm) |" in md and "| lift | 1/2 (5.5 cm) | 0/2 (18.0 cm) |" in md
+
+
 @pytest.mark.slow
 def test_one_world_model_trained_on_two_tasks_is_evaluated_per_task_and_on_a_held_out_one(tmp_path, capsys):
     root = tmp_path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +164,49 @@ def plan_markdown(report: dict) -> str:
                 f"\nPaired over the same seeds, {task}, {pair}: both {t['both']}, only the first {t['only_a']}, "
                 f"only the second {t['only_b']}, neither {t['neither']}; exact McNemar p = {t['p']:.3g}\n"
             )
+    for task, one in per_task.items():
+        phases = {name: subgoal_phases(r["per_trial"]) for name, r in one["models"].items()}
+        if any(phases.values()):
+            text += f"\nWhere the planners stop, {task}:\n\n" + phases_table(phases)
     return text
+
+
+def subgoal_phases(per_trial: list[dict]) -> dict[str, dict]:
+    """Where a planner stops, per phase of the planning episode (a subgoal ``grasp+90`` counts to
+    ``grasp``), in the order the trials meet them on average: the subgoal states planned (``states``),
+    ``reached``, and the median distance [m] the plans left to them (``median_distance_m``, None where
+    the rows do not say). Empty for trials without subgoals."""
+    out: dict[str, dict] = {}
+    distances: dict[str, list[float]] = {}
+    places: dict[str, list[int]] = {}  # where in its trial each phase's subgoals come
+    for row in per_trial:
+        for k, goal in enumerate(row.get("subgoals", [])):
+            phase = str(goal.get("phase", f"subgoal {k}")).split("+")[0]
+            entry = out.setdefault(phase, {"states": 0, "reached": 0, "median_distance_m": None})
+            entry["states"] += 1
+            entry["reached"] += bool(goal.get("reached"))
+            places.setdefault(phase, []).append(k)
+            if goal.get("final_distance_m") is not None:
+                distances.setdefault(phase, []).append(float(goal["final_distance_m"]))
+    for phase, values in distances.items():
+        out[phase]["median_distance_m"] = statistics.median(values)
+    return {p: out[p] for p in sorted(out, key=lambda p: statistics.mean(places[p]))}
+
+
+def phases_table(per_planner: dict[str, dict[str, dict]]) -> str:
+    """:func:`subgoal_phases` of several planners side by side, as Markdown: ``reached/states (median
+    distance left)`` per phase (rows, the first planner's order first) and planner (columns)."""
+    order = list(dict.fromkeys(p for table in per_planner.values() for p in table))
+    rows = []
+    for phase in order:
+        cells = []
+        for table in per_planner.values():
+            entry = table.get(phase)
+            distance = None if entry is None else entry["median_distance_m"]
+            cell = "-" if entry is None else f"{entry['reached']}/{entry['states']}"
+            cells.append(cell + (f" ({100 * distance:.1f} cm)" if distance is not None else ""))
+        rows.append([phase, *cells])
+    return markdown_table(["phase: subgoal states reached (median distance left)", *per_planner], rows)
 
 
 def _inputs(result: dict) -> str:
