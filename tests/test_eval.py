@@ -131,6 +131,40 @@ def test_the_wrist_term_reaches_every_planner_and_is_named_in_the_report(runs):
     assert "| world model, touch, wrist term x1 |" in out.with_suffix(".md").read_text()
 
 
+def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
+    """--first-spread 2: the first subgoal's CEM calls start from twice the spread and clip, every later
+    subgoal's from the config's own; a plan drawn with twice both is exactly twice the plan."""
+    from vtdata.errors import VtdataError
+    from vtdata.eval import planners
+    from vtdata.eval.plan import PlanEvalConfig
+    from vtwm.cem import ActionScale, CEMConfig
+
+    scale = ActionScale(np.full(3, 0.02, np.float32), np.full(3, 0.1, np.float32))
+    random = planners.RandomPlanner(scale, CEMConfig(init_std=1.0, bound=1.5))
+    obs = planners.Observation(torch.zeros(1, 2, 3), None, torch.zeros(0, 3, 8))
+    one, two = (random.plan(obs, None, 6, seed=5, spread=f).actions for f in (1.0, 2.0))  # type: ignore[arg-type]
+    torch.testing.assert_close(two, 2 * one)
+    assert one.abs().max() == 1.5 and two.abs().max() == 3.0  # the clip scales too
+    seen = []  # (init_std, bound) of every CEM call, in trial order
+    real_cem = planners.cem
+
+    def spy(cost, dim, cfg, mean):
+        seen.append((cfg.init_std, cfg.bound))
+        return real_cem(cost, dim, cfg, mean)
+
+    monkeypatch.setattr(planners, "cem", spy)
+    out = runs["root"] / "first" / "copy.json"
+    argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
+    small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]
+    small += ["--init-std", "0.5", "--bound", "1"]  # the paper protocol: push has several subgoals
+    assert cli_main([*argv, *small, "--first-spread", "2", "--out", str(out)]) == 0
+    (trial,) = json.loads(out.read_text())["models"]["copy-last"]["per_trial"]
+    assert len(trial["subgoals"]) >= 2 and trial["plans"] == len(seen) == len(trial["subgoals"])  # one per subgoal
+    assert seen == [(1.0, 2.0)] + [(0.5, 1.0)] * (len(seen) - 1)
+    with pytest.raises(VtdataError, match="--first-spread must be > 0"):
+        PlanEvalConfig(first_spread=0.0)
+
+
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):
     out = runs["root"] / "touch" / "report.json"
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]

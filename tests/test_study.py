@@ -226,6 +226,7 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         "population-72", "iterations-20", "horizon-6"}  # fmt: skip
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
     assert option_parts(tmp_path / "plan-scale-task-noise-2-wrist-0.5") == {"scale-task", "noise-2", "wrist-0.5"}
+    assert option_parts(tmp_path / "plan-std-0.5-first-2-wrist-3") == {"std-0.5", "first-2", "wrist-3"}
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 
@@ -240,15 +241,21 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         ACTION_SCALES,
         (False, True),
         (False, True),
-        ((1.0, 2.0, 0.0), (2.0, 2.0, 0.0), (1.0, 4.0, 2.0), (0.5, 1e-05, 0.5), (2.5, 1e20, 1.0)),
+        (
+            (1.0, 2.0, 0.0, 1.0),
+            (2.0, 2.0, 0.0, 2.0),
+            (1.0, 4.0, 2.0, 1.0),
+            (0.5, 1e-05, 0.5, 1.5),
+            (2.5, 1e20, 1.0, 0.5),
+        ),
         ((36, 10, 12), (72, 10, 12), (36, 20, 3), (12, 3, 1)),
     ):
         cfg = StudyConfig(out=tmp_path, hand_init=hand, hand_constant=constant, subgoal_every=every,
                           action_scale=scale, touch_cost=touch, mpc=mpc, init_std=spread[0], bound=spread[1],
-                          noise_beta=spread[2], population=sizes[0], iterations=sizes[1], horizon=sizes[2])  # fmt: skip
+                          noise_beta=spread[2], first_spread=spread[3], population=sizes[0], iterations=sizes[1], horizon=sizes[2])  # fmt: skip
         parts = option_parts(Study(cfg, progress=False).plans)
         changed = (hand != "zero") + constant + (every != 0) + (scale != "shared") + touch + mpc
-        changed += (spread[0] != 1.0) + (spread[1] != 2.0) + (spread[2] != 0.0)
+        changed += (spread[0] != 1.0) + (spread[1] != 2.0) + (spread[2] != 0.0) + (spread[3] != 1.0)
         changed += (sizes[0] != 36) + (sizes[1] != 10) + (sizes[2] != 12)
         assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
         assert parts not in seen.values()

@@ -88,6 +88,10 @@ class PlanEvalConfig:
             :class:`~vtwm.cem.ActionScale`) comes from: ``shared``, every dataset the planner was trained on
             (or, for the reference planners, every ``--dataset``), the way the models were trained; or
             ``task``, the planned task's dataset alone (one of them must be the task's).
+        first_spread: Factor on CEM's initial spread and clip (``cem.init_std``, ``cem.bound``) for a
+            trial's first subgoal alone (1: every subgoal alike, the paper's way). push's first subgoal is
+            the long approach from the reset, which the paper's spread does not reach; stack_cubes' later
+            subgoals (grasp, place) fail with twice that spread.
         threads: Physics threads of the oracle planner.
         workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
@@ -110,6 +114,7 @@ class PlanEvalConfig:
     subgoal_every: float = 0.0
     exact_rollout: bool = False
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
+    first_spread: float = 1.0
     threads: int = 1
     workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
@@ -129,6 +134,10 @@ class PlanEvalConfig:
             raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
         if not self.wrist_weight >= 0:
             raise VtdataError(f"--wrist-weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
+        if not self.first_spread > 0:
+            raise VtdataError(
+                f"--first-spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
+            )
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
@@ -258,7 +267,8 @@ def run_trial(
                 sim = env.snapshot() if isinstance(planner, OraclePlanner) else None
                 obs = context.observation(sim, (frame.wrist_pos, frame.wrist_quat))
                 hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
-                result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand)
+                spread = cfg.first_spread if k == 0 else 1.0
+                result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand, spread=spread)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:
                     imagined = planner.imagine(obs, result.actions)

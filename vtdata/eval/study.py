@@ -82,6 +82,8 @@ class Study:
             parts.append(f"std-{c.init_std:g}")
         if c.bound != 2.0:
             parts.append(f"bound-{c.bound:g}")
+        if c.first_spread != 1.0:
+            parts.append(f"first-{c.first_spread:g}")
         if c.noise_beta:
             parts.append(f"noise-{c.noise_beta:g}")
         if c.wrist_weight:
@@ -248,7 +250,7 @@ class Study:
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
-                             mpc=c.mpc, wrist_weight=c.wrist_weight)  # fmt: skip
+                             mpc=c.mpc, wrist_weight=c.wrist_weight, first_spread=c.first_spread)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials

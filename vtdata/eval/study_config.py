@@ -62,6 +62,8 @@ class StudyConfig:
             executing each CEM call's plan open loop, the paper's way.
         init_std: CEM's initial spread in plan units (eval-plan --init-std); 1, the paper's.
         bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
+        first_spread: Factor on that spread and clip for each trial's first subgoal alone (eval-plan
+            --first-spread); 1, the paper's: every subgoal alike.
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
@@ -100,6 +102,7 @@ class StudyConfig:
     mpc: bool = False
     init_std: float = 1.0
     bound: float = 2.0
+    first_spread: float = 1.0
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
     threads: int = 2
@@ -138,6 +141,10 @@ class StudyConfig:
             raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
         if not self.wrist_weight >= 0:
             raise VtdataError(f"wrist_weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
+        if not self.first_spread > 0:
+            raise VtdataError(
+                f"first_spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
+            )
         from vtwm.cem import CEMConfig, CEMError
 
         try:  # CEM's own checks of its sizes, spread, clip and noise
@@ -152,7 +159,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
 )
 
 
