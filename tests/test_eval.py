@@ -163,6 +163,8 @@ def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
     assert seen == [(1.0, 2.0)] + [(0.5, 1.0)] * (len(seen) - 1)
     with pytest.raises(VtdataError, match="--first-spread must be > 0"):
         PlanEvalConfig(first_spread=0.0)
+    with pytest.raises(VtdataError, match=r"--first-spread 0.01 gives the first subgoal: .*min_std"):
+        PlanEvalConfig(first_spread=0.01)  # a spread under CEM's min_std, refused before the first trial
 
 
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +42,7 @@ from vtdata.eval.planners import (
     reached,
     state_distance,
 )
-from vtwm.cem import ActionScale, CEMConfig
+from vtwm.cem import ActionScale, CEMConfig, CEMError
 
 logger = logging.getLogger(__name__)
 
@@ -138,6 +138,10 @@ class PlanEvalConfig:
             raise VtdataError(
                 f"--first-spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
             )
+        try:  # CEM's own checks of the first subgoal's widened spread and clip, before any trial runs
+            replace(self.cem, init_std=self.cem.init_std * self.first_spread, bound=self.cem.bound * self.first_spread)
+        except CEMError as error:
+            raise VtdataError(f"--first-spread {self.first_spread:g} gives the first subgoal: {error}") from None
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
