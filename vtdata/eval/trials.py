@@ -157,6 +157,10 @@ def stop_pool(pool: Any) -> None:
         proc.terminate()
     for proc in workers:
         proc.join(5.0)
+    for proc in workers:  # one that outlived SIGTERM (caught mid-start-up, say) gets SIGKILL
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5.0)
 
 
 def _worker_init(parent: int) -> None:
