@@ -167,6 +167,27 @@ def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
         PlanEvalConfig(first_spread=0.01)  # a spread under CEM's min_std, refused before the first trial
 
 
+def test_phase_subgoals_plan_through_every_phase_end_of_the_demonstrator(runs):
+    """--phase-subgoals: a trial plans through a subgoal at each phase end of the demonstrator, the
+    protocol's own among them in their order; refused where the goals do not come from the demonstrator."""
+    from vtdata.errors import VtdataError
+    from vtdata.eval.plan import PlanEvalConfig
+
+    argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
+    small = ["--trials", "1", "--attempts", "1", "--population", "6", "--iterations", "1", "--horizon", "2"]
+    phases = {}
+    for name, extra in (("paper", []), ("phases", ["--phase-subgoals"])):
+        out = runs["root"] / "phase-subgoals" / f"{name}.json"
+        assert cli_main([*argv, *small, *extra, "--out", str(out)]) == 0
+        (trial,) = json.loads(out.read_text())["models"]["copy-last"]["per_trial"]
+        phases[name] = [s["phase"] for s in trial["subgoals"]]
+    assert len(phases["phases"]) > len(phases["paper"]) and len(set(phases["phases"])) == len(phases["phases"])
+    assert [p for p in phases["phases"] if p in phases["paper"]] == phases["paper"]  # the protocol's, in order
+    assert phases["phases"][-1] == phases["paper"][-1]  # and nothing after its last
+    with pytest.raises(VtdataError, match=r"--phase-subgoals .* needs --goal demo and --protocol paper"):
+        PlanEvalConfig(phase_subgoals=True, protocol="final")
+
+
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):
     out = runs["root"] / "touch" / "report.json"
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]

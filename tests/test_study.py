@@ -52,7 +52,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -112,6 +112,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     wrist = Study(StudyConfig(out=tmp_path, action_scale="task", wrist_weight=1.0), progress=False)
     assert wrist._plan("push", "copy-last") and seen[-1].wrist_weight == 1.0
     assert (tmp_path / "reports" / "plan-scale-task-wrist-1" / "push" / "copy-last.json").is_file()
+    # --phase-subgoals: a subgoal at each of the demonstrator's phase ends, in its own folder
+    assert not any(c.phase_subgoals for c in seen)
+    phased = Study(StudyConfig(out=tmp_path, subgoal_every=1.0, phase_subgoals=True), progress=False)
+    assert phased._plan("stack_cubes", "oracle") and seen[-1].phase_subgoals and seen[-1].subgoal_every == 1.0
+    assert (tmp_path / "reports" / "plan-every-1s-phases" / "stack_cubes" / "oracle.json").is_file()
     # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
     # is not taken for an H = 3 one)
     assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
@@ -260,6 +265,8 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         assert len(parts) == changed, (Study(cfg, progress=False).plans.name, parts)
         assert parts not in seen.values()
         seen[cfg.out, hand, constant, every, scale, touch, mpc, spread, sizes] = parts
+    phased = StudyConfig(out=tmp_path, subgoal_every=1.0, phase_subgoals=True, wrist_weight=3.0)
+    assert option_parts(Study(phased, progress=False).plans) == {"every-1s", "phases", "wrist-3"}
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

@@ -180,6 +180,29 @@ def test_intermediate_subgoals_keep_every_subgoal_within_reach_of_the_previous_o
     env.close()
 
 
+def test_phase_subgoals_end_every_phase_of_the_demonstrator_up_to_the_last_subgoal():
+    """--phase-subgoals: stack_cubes' declared subgoals (lift, retreat) stay where they were, and every phase
+    before the last one ends in a subgoal of its own, so none spans a change of the hand's command."""
+    from teleop.demos.milestones import demonstrate
+
+    env = SimEnv("stack_cubes", EnvConfig(render_camera=False, render_tactile=False))
+    max_steps = round(40 / env.config.ctrl_dt)
+    named = demonstrate(env, seed=10_001, max_steps=max_steps)
+    demo = demonstrate(env, seed=10_001, max_steps=max_steps, phase_ends=True)
+    last = demo.phases.index(named.subgoals[-1].phase)
+    assert [m.phase for m in demo.subgoals] == demo.phases[: last + 1]  # approach, descend, grasp, lift, ...
+    declared = [m for m in demo.subgoals if m.phase in env.task.planning.subgoals]
+    assert [(m.phase, m.step) for m in declared] == [(m.phase, m.step) for m in named.subgoals]
+    hands = [m.frame.hand_state for m in demo.subgoals]
+    grasp = [m.phase for m in demo.subgoals].index("grasp")
+    assert hands[grasp - 1] < 0.05 and hands[grasp] > 0.95  # the descent ends open, the grasp closed
+    both = demonstrate(env, seed=10_001, max_steps=max_steps, every=30, phase_ends=True)
+    steps = [both.start.step] + [m.step for m in both.subgoals]
+    assert steps == sorted(set(steps)) and max(b - a for a, b in itertools.pairwise(steps)) <= 30  # no frame twice
+    assert [m.phase for m in both.subgoals if "+" not in m.phase] == [m.phase for m in demo.subgoals]
+    env.close()
+
+
 def test_a_batch_rollout_ends_where_stepping_the_env_does():
     """Many candidates from one state, natively: the same final states as SimEnv.step one by one."""
     import mujoco

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -80,6 +80,13 @@ class CEMConfig:
                 f"need 0 <= min_std <= init_std and bound > 0, got min_std {self.min_std}, "
                 f"init_std {self.init_std}, bound {self.bound}"
             )
+
+    def widened(self, factor: float) -> CEMConfig:
+        """This config with the initial spread and the clip (``init_std``, ``bound``) times ``factor``
+        (checked as any config is)."""
+        if factor == 1.0:
+            return self
+        return replace(self, init_std=self.init_std * factor, bound=self.bound * factor)
 
     def initial_mean(self, dim: int, hand: float | None = None) -> torch.Tensor | None:
         """CEM's initial mean ``(H, dim)`` for a hand ``hand`` closed (0 open .. 1 closed; the hand now

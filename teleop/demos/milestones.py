@@ -45,11 +45,17 @@ class Demonstration:
     phases: list[str]
 
 
-def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success", every: int = 0) -> Demonstration:
+def demonstrate(
+    env: SimEnv, seed: int, max_steps: int, mode: str = "success", every: int = 0, phase_ends: bool = False
+) -> Demonstration:
     """Run the task's demonstrator from ``seed`` (for at most ``max_steps`` control steps) and keep the
     moments its planning episode names; with ``every`` > 0, also an intermediate subgoal whenever
     ``every`` control steps have passed since the start or the previous subgoal (named
-    ``<phase>+<step>``), so that no subgoal is further than that from the previous one.
+    ``<phase>+<step>``), so that no subgoal is further than that from the previous one; with
+    ``phase_ends``, also one as each phase of the demonstrator ends (named by the phase), up to the
+    planning episode's last subgoal, so that no subgoal spans a phase change (where the hand's command
+    changes: a subgoal that takes the end of a descent and the closing of the hand together closes it
+    before the wrist is down).
 
     Raises:
         TeleopError: The demonstrator never reached a phase the planning episode names.
@@ -64,8 +70,14 @@ def demonstrate(env: SimEnv, seed: int, max_steps: int, mode: str = "success", e
     phases: list[str] = []
 
     def ended(name: str, step: int) -> None:  # `frame` is the last of phase `name`
-        if start is not None and wanted and wanted[0] == name:
-            subgoals.append(Milestone(wanted.pop(0), frame, env.snapshot(), step))
+        if start is None or not wanted:
+            return
+        declared = wanted[0] == name
+        if not declared and not (phase_ends and name != DONE):
+            return
+        if phase_ends and subgoals and subgoals[-1].step == step and "+" in subgoals[-1].phase:
+            subgoals.pop()  # an intermediate subgoal at this very frame: it is this one
+        subgoals.append(Milestone(wanted.pop(0) if declared else name, frame, env.snapshot(), step))
 
     for step in range(max_steps + 1):
         phase = demo.phase if step < max_steps else DONE  # the phase the next action belongs to

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +82,11 @@ class PlanEvalConfig:
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
+        phase_subgoals: Also take a subgoal from the demonstrator as each of its phases ends (up to the
+            protocol's last subgoal), so that no subgoal spans a phase change: with ``--hand-init goal``
+            the plan's hand is the subgoal's, and a subgoal that takes the end of stack_cubes' descent and
+            the closing of the hand together pinches the cube's top before the wrist is down. False: the
+            protocol's subgoals only, the paper's way.
         exact_rollout: Rerun the model over the whole window at every imagined step instead of the
             cached rollout (same results within the context, a sliding window beyond; ~5x slower).
         action_scale: Where CEM's action scale (its spread per action dimension, see
@@ -112,6 +117,7 @@ class PlanEvalConfig:
     wrist_weight: float = 0.0
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
+    phase_subgoals: bool = False
     exact_rollout: bool = False
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     first_spread: float = 1.0
@@ -126,6 +132,11 @@ class PlanEvalConfig:
             raise VtdataError(f"--subgoal-every must be >= 0 [s], got {self.subgoal_every}")
         if self.subgoal_every and self.goal != "demo":
             raise VtdataError("--subgoal-every takes subgoals from the demonstrator: it needs --goal demo")
+        if self.phase_subgoals and (self.goal != "demo" or self.protocol != "paper"):
+            raise VtdataError(
+                "--phase-subgoals takes the demonstrator's phase ends as subgoals: it needs --goal demo and "
+                f"--protocol paper, got --goal {self.goal} --protocol {self.protocol}"
+            )
         if self.workers < 1 or self.threads < 1:
             raise VtdataError(f"workers and threads must be >= 1, got {self.workers} and {self.threads}")
         if self.trials < 1 or self.attempts < 1:
@@ -139,7 +150,7 @@ class PlanEvalConfig:
                 f"--first-spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
             )
         try:  # CEM's own checks of the first subgoal's widened spread and clip, before any trial runs
-            replace(self.cem, init_std=self.cem.init_std * self.first_spread, bound=self.cem.bound * self.first_spread)
+            self.cem.widened(self.first_spread)
         except CEMError as error:
             raise VtdataError(f"--first-spread {self.first_spread:g} gives the first subgoal: {error}") from None
         if self.seed < 0 or not self.max_demo_seconds > 0:
@@ -178,7 +189,8 @@ def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> Demonstration:
     task.planning = planning_episode(env, cfg.protocol, cfg.start, cfg.subgoals)  # (shadowed for this run only)
     try:
         every = round(cfg.subgoal_every / env.config.ctrl_dt)
-        demo = demonstrate(env, seed, round(cfg.max_demo_seconds / env.config.ctrl_dt), every=every)
+        steps = round(cfg.max_demo_seconds / env.config.ctrl_dt)
+        demo = demonstrate(env, seed, steps, every=every, phase_ends=cfg.phase_subgoals)
     finally:
         task.planning = declared
     if not demo.success:

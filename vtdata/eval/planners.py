@@ -137,16 +137,8 @@ class Planner:
         """Best plan ``(horizon, 7)`` in plan units; ``hand``: the hand's closure now (0..1), CEM's
         initial hand mean with ``hand_init="hold"``; ``spread``: a factor on the config's initial spread
         and clip for this call."""
-        cfg = dataclasses.replace(self._spread(spread), horizon=horizon, seed=seed)
+        cfg = dataclasses.replace(self.config.widened(spread), horizon=horizon, seed=seed)
         return cem(self.cost(obs, goal), PLAN_DIM, cfg, cfg.initial_mean(PLAN_DIM, hand))
-
-    def _spread(self, factor: float) -> CEMConfig:
-        """The config with CEM's initial spread and clip times ``factor``."""
-        if factor == 1.0:
-            return self.config
-        return dataclasses.replace(
-            self.config, init_std=self.config.init_std * factor, bound=self.config.bound * factor
-        )
 
     def cost(self, obs: Observation, goal: Goal) -> Cost:
         """What CEM minimizes: :meth:`batched_cost`, plus the wrist term when ``wrist_weight`` > 0."""
@@ -241,7 +233,7 @@ class RandomPlanner(Planner):
         self, obs: Observation, goal: Goal, horizon: int, seed: int, hand: float | None = None, spread: float = 1.0
     ) -> CEMResult:
         g = torch.Generator().manual_seed(seed)
-        cfg = self._spread(spread)
+        cfg = self.config.widened(spread)
         plan = (cfg.init_std * torch.randn((horizon, PLAN_DIM), generator=g)).clamp(-cfg.bound, cfg.bound)
         return CEMResult(plan, math.nan)
 

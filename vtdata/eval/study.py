@@ -72,6 +72,8 @@ class Study:
             parts.append("constant" if parts else "hand-constant")
         if c.subgoal_every:
             parts.append(f"every-{c.subgoal_every:g}s")
+        if c.phase_subgoals:
+            parts.append("phases")
         if c.action_scale != "shared":
             parts.append(f"scale-{c.action_scale}")
         if c.touch_cost:
@@ -250,6 +252,7 @@ class Study:
         cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
+                             phase_subgoals=c.phase_subgoals,
                              mpc=c.mpc, wrist_weight=c.wrist_weight, first_spread=c.first_spread)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")

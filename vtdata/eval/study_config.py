@@ -53,6 +53,8 @@ class StudyConfig:
         hand_constant: One hand command per plan, not per step (eval-plan --hand-constant).
         subgoal_every: Also an intermediate subgoal from the demonstrator whenever this long has passed
             (eval-plan --subgoal-every) [s]; 0: the protocol's subgoals only, the paper's way.
+        phase_subgoals: Also a subgoal as each of the demonstrator's phases ends (eval-plan
+            --phase-subgoals); False: the protocol's subgoals only, the paper's way.
         action_scale: CEM's action scale (eval-plan --action-scale): shared, from every training task's
             data, the way the models are trained; or task, from the planned task's data alone.
         touch_cost: The planners that feel (the oracle and VT-WM) plan with eval-plan's --cost
@@ -97,6 +99,7 @@ class StudyConfig:
     hand_init: str = field(default="zero", metadata={"choices": HAND_INITS})
     hand_constant: bool = False
     subgoal_every: float = 0.0
+    phase_subgoals: bool = False
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     touch_cost: bool = False
     mpc: bool = False
@@ -158,7 +161,7 @@ class StudyConfig:
 
 
 _OPTION_PART = re.compile(
-    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|scale-[a-z]+|touch-cost|mpc"
+    r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|(?:std|bound|first|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
 )
 
