@@ -188,6 +188,39 @@ def test_phase_subgoals_plan_through_every_phase_end_of_the_demonstrator(runs):
         PlanEvalConfig(phase_subgoals=True, protocol="final")
 
 
+def test_object_tolerance_decides_when_a_subgoal_is_reached(runs, monkeypatch):
+    """--object-tolerance: an object 1.5 cm from its subgoal place counts as there under the default 2 cm
+    and not under 1 cm (the wrist still within 3 cm); eval-plan asks every subgoal's test with it."""
+    from types import SimpleNamespace
+
+    from vtdata.errors import VtdataError
+    from vtdata.eval import plan, planners
+    from vtdata.eval.plan import PlanEvalConfig
+
+    objects = np.array([[0.4, 0.0, 0.1], [0.5, 0.1, 0.1]])
+    goal = planners.Goal(torch.zeros(1, 2), np.zeros(3), objects)
+    pose = np.tile(np.array([0, 0, 0, 1.0, 0, 0, 0]), (2, 1))  # 7 numbers per object: position, quaternion
+    moved = objects + np.array([[0.015, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    frame = SimpleNamespace(wrist_pos=np.array([0.0, 0.02, 0.0]), env_state=np.hstack([moved, pose[:, 3:]]).ravel())
+    assert planners.reached(frame, goal) and not planners.reached(frame, goal, 0.01)  # type: ignore[arg-type]
+    frame.wrist_pos = np.array([0.0, 0.04, 0.0])  # the wrist too far: not reached, whatever the objects
+    assert not planners.reached(frame, goal, 1.0)  # type: ignore[arg-type]
+    asked = []
+
+    def spy(frame, goal, object_tolerance=planners.OBJECT_REACHED):
+        asked.append(object_tolerance)
+        return planners.reached(frame, goal, object_tolerance)
+
+    monkeypatch.setattr(plan, "reached", spy)
+    out = runs["root"] / "tolerance" / "copy.json"
+    argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
+    small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]
+    assert cli_main([*argv, *small, "--object-tolerance", "0.01", "--out", str(out)]) == 0
+    assert asked and set(asked) == {0.01}
+    with pytest.raises(VtdataError, match=r"--object-tolerance must be > 0 \[m\] \(the default: 0.02\)"):
+        PlanEvalConfig(object_tolerance=-0.01)
+
+
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):
     out = runs["root"] / "touch" / "report.json"
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]

@@ -52,14 +52,16 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
+    from vtdata.eval.planners import OBJECT_REACHED
     from vtdata.eval.study import Study
     from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig
 
+    assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's default is eval-plan's
     assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
     paper, study_defaults = vtwm.cem.CEMConfig(), StudyConfig()  # the study's CEM defaults are the paper's
     for name in (
@@ -117,6 +119,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     phased = Study(StudyConfig(out=tmp_path, subgoal_every=1.0, phase_subgoals=True), progress=False)
     assert phased._plan("stack_cubes", "oracle") and seen[-1].phase_subgoals and seen[-1].subgoal_every == 1.0
     assert (tmp_path / "reports" / "plan-every-1s-phases" / "stack_cubes" / "oracle.json").is_file()
+    # --object-tolerance: how close every object must be for a subgoal to count as reached, in its own folder
+    assert all(c.object_tolerance == OBJECT_REACHED for c in seen)
+    tight = Study(StudyConfig(out=tmp_path, phase_subgoals=True, object_tolerance=0.01), progress=False)
+    assert tight._plan("stack_cubes", "oracle") and seen[-1].object_tolerance == 0.01
+    assert (tmp_path / "reports" / "plan-phases-objects-0.01m" / "stack_cubes" / "oracle.json").is_file()
     # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
     # is not taken for an H = 3 one)
     assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
@@ -138,6 +145,8 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(subgoal_every=-1.0)
     with pytest.raises(VtdataError, match="wrist_weight must be >= 0"):
         StudyConfig(wrist_weight=-1.0)
+    with pytest.raises(VtdataError, match=r"object_tolerance must be > 0 \[m\] \(the default: 0.02\)"):
+        StudyConfig(object_tolerance=0.0)
     with pytest.raises(VtdataError, match="Valid: shared, task"):
         StudyConfig(action_scale="push")
 
@@ -267,6 +276,8 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         seen[cfg.out, hand, constant, every, scale, touch, mpc, spread, sizes] = parts
     phased = StudyConfig(out=tmp_path, subgoal_every=1.0, phase_subgoals=True, wrist_weight=3.0)
     assert option_parts(Study(phased, progress=False).plans) == {"every-1s", "phases", "wrist-3"}
+    tight = dataclasses.replace(phased, object_tolerance=0.01)
+    assert option_parts(Study(tight, progress=False).plans) == {"every-1s", "phases", "objects-0.01m", "wrist-3"}
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

@@ -32,6 +32,7 @@ from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, cache_identity
 from vtdata.eval.planners import (
     COSTS,
+    OBJECT_REACHED,
     CopyLastPlanner,
     Goal,
     Observation,
@@ -97,6 +98,10 @@ class PlanEvalConfig:
             trial's first subgoal alone (1: every subgoal alike, the paper's way). push's first subgoal is
             the long approach from the reset, which the paper's spread does not reach; stack_cubes' later
             subgoals (grasp, place) fail with twice that spread.
+        object_tolerance: A subgoal is reached (no further CEM call for it) with the wrist within 3 cm
+            of the subgoal frame's and every task object within this distance of where it was then [m];
+            2 cm by default. stack_cubes' placement counted as reached with the cube 2.8 cm off the lower
+            one's centre, and the cube tipped off its edge as the hand opened; 0.01 asks for more calls.
         threads: Physics threads of the oracle planner.
         workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
@@ -121,6 +126,7 @@ class PlanEvalConfig:
     exact_rollout: bool = False
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     first_spread: float = 1.0
+    object_tolerance: float = OBJECT_REACHED
     threads: int = 1
     workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
@@ -148,6 +154,10 @@ class PlanEvalConfig:
         if not self.first_spread > 0:
             raise VtdataError(
                 f"--first-spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
+            )
+        if not self.object_tolerance > 0:
+            raise VtdataError(
+                f"--object-tolerance must be > 0 [m] (the default: {OBJECT_REACHED:g}), got {self.object_tolerance}"
             )
         try:  # CEM's own checks of the first subgoal's widened spread and clip, before any trial runs
             self.cem.widened(self.first_spread)
@@ -307,12 +317,12 @@ def run_trial(
                     ):
                         trace[-1]["real"].append(latents[0])
                 left -= run
-            if reached(frame, goal):
+            if reached(frame, goal, cfg.object_tolerance):
                 break
         rows.append(
             {
                 "phase": milestone.phase,
-                "reached": reached(frame, goal),
+                "reached": reached(frame, goal, cfg.object_tolerance),
                 "calls": calls,
                 "final_cost": cost,
                 "final_distance_m": state_distance(frame.wrist_pos, frame.env_state, goal),

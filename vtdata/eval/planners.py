@@ -84,11 +84,15 @@ def state_distance(wrist_pos: np.ndarray, env_state: np.ndarray, goal: Goal) -> 
     return float(np.linalg.norm(wrist_pos - goal.wrist_pos) + np.linalg.norm(objects - goal.objects, axis=1).sum())
 
 
-def reached(frame: Frame, goal: Goal) -> bool:
-    """Whether ``frame`` is at ``goal``: the wrist within 3 cm, every object within 2 cm."""
+def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:
+    """Whether ``frame`` is at ``goal``: the wrist within 3 cm, every object within ``object_tolerance``.
+
+    Args:
+        object_tolerance: Farthest an object may be from where it is in the goal state [m].
+    """
     objects = object_positions(frame.env_state)
     wrist_ok = np.linalg.norm(frame.wrist_pos - goal.wrist_pos) <= WRIST_REACHED
-    return bool(wrist_ok and np.all(np.linalg.norm(objects - goal.objects, axis=1) <= OBJECT_REACHED))
+    return bool(wrist_ok and np.all(np.linalg.norm(objects - goal.objects, axis=1) <= object_tolerance))
 
 
 @dataclass

@@ -66,6 +66,8 @@ class StudyConfig:
         bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
         first_spread: Factor on that spread and clip for each trial's first subgoal alone (eval-plan
             --first-spread); 1, the paper's: every subgoal alike.
+        object_tolerance: A subgoal is reached with every task object this close to the subgoal frame's
+            (eval-plan --object-tolerance) [m]; 0.02, the default.
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
@@ -106,6 +108,7 @@ class StudyConfig:
     init_std: float = 1.0
     bound: float = 2.0
     first_spread: float = 1.0
+    object_tolerance: float = 0.02
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
     threads: int = 2
@@ -148,6 +151,8 @@ class StudyConfig:
             raise VtdataError(
                 f"first_spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
             )
+        if not self.object_tolerance > 0:
+            raise VtdataError(f"object_tolerance must be > 0 [m] (the default: 0.02), got {self.object_tolerance}")
         from vtwm.cem import CEMConfig, CEMError
 
         try:  # CEM's own checks of its sizes, spread, clip and noise
@@ -163,6 +168,7 @@ class StudyConfig:
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|(?:std|bound|first|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|objects-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
 
