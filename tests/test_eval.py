@@ -83,6 +83,9 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
             (goal,) = trial["subgoals"]  # the final protocol: one goal
             assert 1 <= goal["calls"] <= 2 and trial["plans"] == goal["calls"]  # open loop: one plan per call
             assert goal["reached"] or goal["calls"] == 2  # an unreached goal used every call
+            wrist, farthest = goal["wrist_distance_m"], goal["object_distance_m"]  # what the reached test read
+            assert goal["reached"] == (wrist <= 0.03 and farthest <= 0.02)
+            assert wrist + farthest <= goal["final_distance_m"] + 1e-9  # the privileged distance sums them all
     assert report["models"]["vt"]["use_tactile"] and not report["models"]["v"]["use_tactile"]
     assert "| push | vt | world model, touch |" in out.with_suffix(".md").read_text()
     assert "| demonstrator |" in out.with_suffix(".md").read_text()
@@ -203,6 +206,7 @@ def test_object_tolerance_decides_when_a_subgoal_is_reached(runs, monkeypatch):
     moved = objects + np.array([[0.015, 0.0, 0.0], [0.0, 0.0, 0.0]])
     frame = SimpleNamespace(wrist_pos=np.array([0.0, 0.02, 0.0]), env_state=np.hstack([moved, pose[:, 3:]]).ravel())
     assert planners.reached(frame, goal) and not planners.reached(frame, goal, 0.01)  # type: ignore[arg-type]
+    assert planners.goal_gaps(frame, goal) == pytest.approx((0.02, 0.015))  # type: ignore[arg-type]
     frame.wrist_pos = np.array([0.0, 0.04, 0.0])  # the wrist too far: not reached, whatever the objects
     assert not planners.reached(frame, goal, 1.0)  # type: ignore[arg-type]
     asked = []

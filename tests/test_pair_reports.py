@@ -59,11 +59,13 @@ def test_reports_that_disagree_or_overlap_are_refused(tmp_path: Path) -> None:
 
 
 def test_phases_count_each_planners_subgoal_states_in_trial_order(tmp_path: Path) -> None:
-    def goal(phase: str, reached: bool, cm: float) -> dict:
-        return {"phase": phase, "reached": reached, "final_distance_m": cm / 100}
+    def goal(phase: str, reached: bool, cm: float, object_cm: float | None = None) -> dict:
+        row = {"phase": phase, "reached": reached, "final_distance_m": cm / 100}
+        return row if object_cm is None else {**row, "object_distance_m": object_cm / 100}
 
     trials = [  # the first trial has no "align": ordered by mean place in the trials, not by first sight
-        {"seed": 0, "success": True, "subgoals_reached": 2, "subgoals": [goal("grasp", True, 1), goal("place+60", True, 1)]},
+        {"seed": 0, "success": True, "subgoals_reached": 2,
+         "subgoals": [goal("grasp", True, 1), goal("place+60", True, 1, object_cm=0.5)]},
         {"seed": 1, "success": False, "subgoals_reached": 1,
          "subgoals": [goal("grasp", True, 3), goal("align", False, 12), goal("align+30", False, 2), goal("place", False, 20)]},
     ]  # fmt: skip
@@ -79,3 +81,5 @@ def test_phases_count_each_planners_subgoal_states_in_trial_order(tmp_path: Path
     assert table["grasp"]["median_distance_m"] == pytest.approx(0.02)
     assert table["align"]["median_distance_m"] == pytest.approx(0.07)
     assert "| align | 0/2 (7.0 cm) |" in done.stdout and "exact McNemar" not in done.stdout
+    assert table["place"]["median_object_m"] == pytest.approx(0.005) and table["grasp"]["median_object_m"] is None
+    assert "| place | 1/2 (10.5 cm; farthest object 0.5 cm) |" in done.stdout  # where the rows say it

@@ -40,6 +40,7 @@ from vtdata.eval.planners import (
     Planner,
     RandomPlanner,
     WorldModelPlanner,
+    goal_gaps,
     reached,
     state_distance,
 )
@@ -319,6 +320,7 @@ def run_trial(
                 left -= run
             if reached(frame, goal, cfg.object_tolerance):
                 break
+        wrist_gap, object_gap = goal_gaps(frame, goal)
         rows.append(
             {
                 "phase": milestone.phase,
@@ -326,6 +328,8 @@ def run_trial(
                 "calls": calls,
                 "final_cost": cost,
                 "final_distance_m": state_distance(frame.wrist_pos, frame.env_state, goal),
+                "wrist_distance_m": wrist_gap,
+                "object_distance_m": object_gap,  # the farthest object's
             }
         )
     return {

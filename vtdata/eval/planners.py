@@ -84,15 +84,20 @@ def state_distance(wrist_pos: np.ndarray, env_state: np.ndarray, goal: Goal) -> 
     return float(np.linalg.norm(wrist_pos - goal.wrist_pos) + np.linalg.norm(objects - goal.objects, axis=1).sum())
 
 
+def goal_gaps(frame: Frame, goal: Goal) -> tuple[float, float]:
+    """How far ``frame`` is from ``goal``: the wrist's distance and the farthest object's [m] (0 without objects)."""
+    objects = np.linalg.norm(object_positions(frame.env_state) - goal.objects, axis=1)
+    return float(np.linalg.norm(frame.wrist_pos - goal.wrist_pos)), float(objects.max(initial=0.0))
+
+
 def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:
     """Whether ``frame`` is at ``goal``: the wrist within 3 cm, every object within ``object_tolerance``.
 
     Args:
         object_tolerance: Farthest an object may be from where it is in the goal state [m].
     """
-    objects = object_positions(frame.env_state)
-    wrist_ok = np.linalg.norm(frame.wrist_pos - goal.wrist_pos) <= WRIST_REACHED
-    return bool(wrist_ok and np.all(np.linalg.norm(objects - goal.objects, axis=1) <= object_tolerance))
+    wrist, farthest = goal_gaps(frame, goal)
+    return wrist <= WRIST_REACHED and farthest <= object_tolerance
 
 
 @dataclass

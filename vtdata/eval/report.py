@@ -174,37 +174,48 @@ def plan_markdown(report: dict) -> str:
 def subgoal_phases(per_trial: list[dict]) -> dict[str, dict]:
     """Where a planner stops, per phase of the planning episode (a subgoal ``grasp+90`` counts to
     ``grasp``), in the order the trials meet them on average: the subgoal states planned (``states``),
-    ``reached``, and the median distance [m] the plans left to them (``median_distance_m``, None where
-    the rows do not say). Empty for trials without subgoals."""
+    ``reached``, the median distance [m] the plans left to them (``median_distance_m``) and the median
+    distance of the farthest object from its subgoal place (``median_object_m``), each None where the rows
+    do not say. Empty for trials without subgoals."""
     out: dict[str, dict] = {}
     distances: dict[str, list[float]] = {}
+    farthest: dict[str, list[float]] = {}
     places: dict[str, list[int]] = {}  # where in its trial each phase's subgoals come
     for row in per_trial:
         for k, goal in enumerate(row.get("subgoals", [])):
             phase = str(goal.get("phase", f"subgoal {k}")).split("+")[0]
-            entry = out.setdefault(phase, {"states": 0, "reached": 0, "median_distance_m": None})
+            entry = out.setdefault(
+                phase, {"states": 0, "reached": 0, "median_distance_m": None, "median_object_m": None}
+            )
             entry["states"] += 1
             entry["reached"] += bool(goal.get("reached"))
             places.setdefault(phase, []).append(k)
             if goal.get("final_distance_m") is not None:
                 distances.setdefault(phase, []).append(float(goal["final_distance_m"]))
+            if goal.get("object_distance_m") is not None:
+                farthest.setdefault(phase, []).append(float(goal["object_distance_m"]))
     for phase, values in distances.items():
         out[phase]["median_distance_m"] = statistics.median(values)
+    for phase, values in farthest.items():
+        out[phase]["median_object_m"] = statistics.median(values)
     return {p: out[p] for p in sorted(out, key=lambda p: statistics.mean(places[p]))}
 
 
 def phases_table(per_planner: dict[str, dict[str, dict]]) -> str:
     """:func:`subgoal_phases` of several planners side by side, as Markdown: ``reached/states (median
-    distance left)`` per phase (rows, the first planner's order first) and planner (columns)."""
+    distance left; median farthest object)`` per phase (rows, the first planner's order first) and planner
+    (columns), each distance where the rows say it."""
     order = list(dict.fromkeys(p for table in per_planner.values() for p in table))
     rows = []
     for phase in order:
         cells = []
         for table in per_planner.values():
-            entry = table.get(phase)
-            distance = None if entry is None else entry["median_distance_m"]
-            cell = "-" if entry is None else f"{entry['reached']}/{entry['states']}"
-            cells.append(cell + (f" ({100 * distance:.1f} cm)" if distance is not None else ""))
+            entry = table.get(phase) or {}
+            left = [f"{100 * entry['median_distance_m']:.1f} cm"] if entry.get("median_distance_m") is not None else []
+            if entry.get("median_object_m") is not None:
+                left.append(f"farthest object {100 * entry['median_object_m']:.1f} cm")
+            cell = f"{entry['reached']}/{entry['states']}" if entry else "-"
+            cells.append(cell + (f" ({'; '.join(left)})" if left else ""))
         rows.append([phase, *cells])
     return markdown_table(["phase: subgoal states reached (median distance left)", *per_planner], rows)
 
