@@ -5,8 +5,9 @@ Usage:
 
 Each ``LABEL=`` names one planner: the reports after it (each one planner, or a planner picked with
 ``REPORT:NAME``) are joined over their seeds. They must be of the same task, protocol, cost, wrist weight and
-dataset, with no seed twice (the checks name what differs; a field missing from an older report is not
-compared, with a warning). Prints each planner's successes with the Wilson
+dataset, and of the same evaluation settings but the first seed (where both reports keep their ``settings``),
+with no seed twice (the checks name what differs; a field missing from an older report is not compared, with a
+warning). Prints each planner's successes with the Wilson
 95 % interval and subgoal rate, every pair's exact McNemar test over the seeds both were run on, and where
 each planner stops: per phase of the task's planning episode (a subgoal ``grasp+90`` counts to ``grasp``),
 the subgoal states reached of those planned and the median distance left [cm], as Markdown.
@@ -25,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from vtdata.eval.report import markdown_table, mcnemar, phases_table, subgoal_phases, wilson_interval
 
 SAME = ("protocol", "cost", "wrist_weight", "dataset")  # model fields that must agree within one label
+JOINABLE = ("seed",)  # the evaluation settings that may differ within one label (each report its own seeds)
 
 
 def _model(spec: str) -> tuple[str, dict, str]:
@@ -49,6 +51,8 @@ def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
     for spec in specs:
         this_task, model, where = _model(spec)
         fields = {"task": this_task, **{k: model.get(k) for k in SAME}}
+        settings = model.get("settings")  # every evaluation setting (older reports lack it)
+        fields["settings"] = None if settings is None else {k: v for k, v in settings.items() if k not in JOINABLE}
         if first is None:
             first, origin = fields, where
         else:
@@ -58,6 +62,10 @@ def join(label: str, specs: list[str]) -> tuple[str, dict[int, dict]]:
                 print(f"warning: {label}: {key} is missing from {where if fields[key] is None else origin}; "
                       "not compared", file=sys.stderr)  # fmt: skip
             diff = {k: (first[k], fields[k]) for k in fields if k not in missing and fields[k] != first[k]}
+            if "settings" in diff:  # name the settings that differ, not the whole of both
+                a, b = diff.pop("settings")
+                diff.update({f"settings.{k}": (a.get(k), b.get(k)) for k in sorted(a.keys() | b.keys())
+                             if a.get(k) != b.get(k)})  # fmt: skip
             if diff:
                 raise SystemExit(f"{label}: {where} differs from {origin} in {diff}")
         for row in model["per_trial"]:

@@ -87,6 +87,9 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
             assert goal["reached"] == (wrist <= 0.03 and farthest <= 0.02)
             assert wrist + farthest <= goal["final_distance_m"] + 1e-9  # the privileged distance sums them all
     assert report["models"]["vt"]["use_tactile"] and not report["models"]["v"]["use_tactile"]
+    settings = report["models"]["vt"]["settings"]  # every setting the rows depend on, for the record
+    assert settings["protocol"] == "final" and settings["cem"]["population"] == 8 and settings["attempts"] == 2
+    assert settings["object_tolerance"] == 0.02 and "checkpoint" not in settings and "workers" not in settings
     assert "| push | vt | world model, touch |" in out.with_suffix(".md").read_text()
     assert "| demonstrator |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").stat().st_size > 1000

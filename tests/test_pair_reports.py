@@ -52,6 +52,20 @@ def test_reports_that_disagree_or_overlap_are_refused(tmp_path: Path) -> None:
     older.write_text(json.dumps(report))
     done = _run(f"vt={a},{older}")
     assert done.returncode == 0 and "wrist_weight is missing" in done.stderr
+    # reports that keep their settings: another first seed joins, another object tolerance does not
+    settings = {"task": "push", "seed": 10000, "object_tolerance": 0.02, "cem": {"population": 36}}
+    kept = []
+    for name, seeds, changed in (("s1", {0: True}, {}), ("s2", {1: False}, {"seed": 10001}),
+                                 ("s3", {2: True}, {"object_tolerance": 0.01})):  # fmt: skip
+        path = Path(_report(tmp_path / f"{name}.json", "vt", seeds))
+        report = json.loads(path.read_text())
+        report["models"]["vt"]["settings"] = {**settings, **changed}
+        path.write_text(json.dumps(report))
+        kept.append(str(path))
+    assert _run(f"vt={kept[0]},{kept[1]}").returncode == 0
+    done = _run(f"vt={kept[0]},{kept[2]}")
+    assert done.returncode != 0 and "settings.object_tolerance': (0.02, 0.01)" in done.stderr
+    assert "settings.cem" not in done.stderr  # only what differs is named
     done = _run(f"vt={a},{a}")
     assert done.returncode != 0 and "seed 0" in done.stderr
     done = _run(f"vt={a}:oracle")

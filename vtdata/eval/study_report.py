@@ -115,8 +115,9 @@ def _plans(study: Study, tasks: list[str]) -> tuple[dict | None, list[str]]:
             if not rows or about is None:
                 continue
             done = [rows[k] for k in sorted(rows)]
+            settings = {k: v for k, v in header.items() if k != "checkpoint"}
             models[name] = summarize(header["checkpoint"], done, about, header["protocol"], header["cost"],
-                                     wrist_weight=header.get("wrist_weight", 0.0))  # fmt: skip
+                                     wrist_weight=header.get("wrist_weight", 0.0), settings=settings)  # fmt: skip
             running.append(f"{task} / {name}: {len(done)} of {study.cfg.trials} trials so far")
         if models:
             reports[task] = plan_report(task, study.cfg.trials, False, models)

@@ -64,7 +64,8 @@ def evaluate_plans(
     rows = [trials.rows[k] for k in range(cfg.trials)]
     assert trials.about is not None
     wall = time.perf_counter() - t0
-    return summarize(spec, rows, trials.about, cfg.protocol, cfg.cost, cfg.workers, wall, cfg.wrist_weight)
+    settings = {k: v for k, v in ident.items() if k != "checkpoint"}
+    return summarize(spec, rows, trials.about, cfg.protocol, cfg.cost, cfg.workers, wall, cfg.wrist_weight, settings)
 
 
 def summarize(
@@ -76,6 +77,7 @@ def summarize(
     workers: int = 1,
     wall_s: float = float("nan"),
     wrist_weight: float = 0.0,
+    settings: dict | None = None,
 ) -> dict:
     """The per-model part of a report from its trials' rows (all of them, or those finished so far).
 
@@ -88,6 +90,8 @@ def summarize(
         workers: Processes that ran the trials.
         wall_s: Wall time of the evaluation [s].
         wrist_weight: The weight of the wrist term in the planner's cost (0: none).
+        settings: Every evaluation setting the rows depend on (:func:`~vtdata.eval.trial_log.identity`
+            without the checkpoint), kept as the report's ``settings`` where given.
     """
     successes = sum(r["success"] for r in rows)
     subgoals = [s for r in rows for s in r["subgoals"]]
@@ -111,6 +115,7 @@ def summarize(
         "protocol": protocol,
         "cost": cost,
         "wrist_weight": wrist_weight,
+        **({"settings": settings} if settings is not None else {}),
     }
 
 
