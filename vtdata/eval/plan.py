@@ -41,6 +41,7 @@ from vtdata.eval.planners import (
     RandomPlanner,
     WorldModelPlanner,
     goal_gaps,
+    object_tolerances,
     reached,
     state_distance,
 )
@@ -102,7 +103,10 @@ class PlanEvalConfig:
         object_tolerance: A subgoal is reached (no further CEM call for it) with the wrist within 3 cm
             of the subgoal frame's and every task object within this distance of where it was then [m];
             2 cm by default. stack_cubes' placement counted as reached with the cube 2.8 cm off the lower
-            one's centre, and the cube tipped off its edge as the hand opened; 0.01 asks for more calls.
+            one's centre, and the cube tipped off its edge as the hand opened; 0.01 asks for more calls
+            (and spends them on the grasp and the carry too, where the fingers move the cube).
+        place_tolerance: The same at a subgoal after which the demonstrator's hand opens (a placement:
+            what is held is let go where it is then) [m]; None: ``object_tolerance`` there too.
         threads: Physics threads of the oracle planner.
         workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
@@ -128,6 +132,7 @@ class PlanEvalConfig:
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     first_spread: float = 1.0
     object_tolerance: float = OBJECT_REACHED
+    place_tolerance: float | None = None
     threads: int = 1
     workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)
@@ -159,6 +164,10 @@ class PlanEvalConfig:
         if not self.object_tolerance > 0:
             raise VtdataError(
                 f"--object-tolerance must be > 0 [m] (the default: {OBJECT_REACHED:g}), got {self.object_tolerance}"
+            )
+        if self.place_tolerance is not None and not self.place_tolerance > 0:
+            raise VtdataError(
+                f"--place-tolerance must be > 0 [m] (or left out: --object-tolerance), got {self.place_tolerance}"
             )
         try:  # CEM's own checks of the first subgoal's widened spread and clip, before any trial runs
             self.cem.widened(self.first_spread)
@@ -278,6 +287,8 @@ def run_trial(
     encoder.reset()
     latents = encoder.encode(frame)
     plan_time, plans, rows = 0.0, 0, []
+    hands = [float(m.frame.hand_state) for m in demo.subgoals]
+    tolerances = object_tolerances(hands, cfg.object_tolerance, cfg.place_tolerance)
     for k, milestone in enumerate(demo.subgoals):
         image = goal_images[k] if goal_images is not None else milestone.frame.scene
         assert image is not None
@@ -318,18 +329,19 @@ def run_trial(
                     ):
                         trace[-1]["real"].append(latents[0])
                 left -= run
-            if reached(frame, goal, cfg.object_tolerance):
+            if reached(frame, goal, tolerances[k]):
                 break
         wrist_gap, object_gap = goal_gaps(frame, goal)
         rows.append(
             {
                 "phase": milestone.phase,
-                "reached": reached(frame, goal, cfg.object_tolerance),
+                "reached": reached(frame, goal, tolerances[k]),
                 "calls": calls,
                 "final_cost": cost,
                 "final_distance_m": state_distance(frame.wrist_pos, frame.env_state, goal),
                 "wrist_distance_m": wrist_gap,
                 "object_distance_m": object_gap,  # the farthest object's
+                "object_tolerance_m": tolerances[k],
             }
         )
     return {

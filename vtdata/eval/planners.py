@@ -44,6 +44,8 @@ REFERENCES = ("oracle", "copy-last", "random")  # --checkpoint names that are no
 COSTS = ("latent", "privileged", "latent+touch")
 WRIST_REACHED = 0.03  # a subgoal is reached with the wrist this close to the demonstrator's [m]
 OBJECT_REACHED = 0.02  # and every object this close to where it was then [m]
+HAND_CLOSED = 0.8  # a subgoal's hand closure from which it holds what it grasped
+HAND_OPENS = 0.2  # the hand's closure falls this much from one subgoal to the next: it lets go in between
 
 
 @dataclass
@@ -88,6 +90,19 @@ def goal_gaps(frame: Frame, goal: Goal) -> tuple[float, float]:
     """How far ``frame`` is from ``goal``: the wrist's distance and the farthest object's [m] (0 without objects)."""
     objects = np.linalg.norm(object_positions(frame.env_state) - goal.objects, axis=1)
     return float(np.linalg.norm(frame.wrist_pos - goal.wrist_pos)), float(objects.max(initial=0.0))
+
+
+def object_tolerances(hands: list[float], default: float, place: float | None = None) -> list[float]:
+    """Per subgoal, how close every object must be for it to count as reached [m]: ``place`` at a
+    subgoal where the hand is closed (closure ``hands`` at least ``HAND_CLOSED``) and after which it
+    opens (the next subgoal's at least ``HAND_OPENS`` lower): what it holds is about to be let go where
+    it is. ``default`` everywhere else (and everywhere without ``place``)."""
+    out = [default] * len(hands)
+    if place is not None:
+        for k in range(len(hands) - 1):
+            if hands[k] >= HAND_CLOSED and hands[k + 1] <= hands[k] - HAND_OPENS:
+                out[k] = place
+    return out
 
 
 def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:

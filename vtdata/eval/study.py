@@ -88,6 +88,8 @@ class Study:
             parts.append(f"first-{c.first_spread:g}")
         if c.object_tolerance != 0.02:
             parts.append(f"objects-{c.object_tolerance:g}m")
+        if c.place_tolerance is not None:
+            parts.append(f"place-{c.place_tolerance:g}m")
         if c.noise_beta:
             parts.append(f"noise-{c.noise_beta:g}")
         if c.wrist_weight:
@@ -255,6 +257,7 @@ class Study:
         cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
                              workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
                              phase_subgoals=c.phase_subgoals, object_tolerance=c.object_tolerance,
+                             place_tolerance=c.place_tolerance,
                              mpc=c.mpc, wrist_weight=c.wrist_weight, first_spread=c.first_spread)  # fmt: skip
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")

@@ -68,6 +68,8 @@ class StudyConfig:
             --first-spread); 1, the paper's: every subgoal alike.
         object_tolerance: A subgoal is reached with every task object this close to the subgoal frame's
             (eval-plan --object-tolerance) [m]; 0.02, the default.
+        place_tolerance: The same at a subgoal after which the hand lets go (eval-plan --place-tolerance)
+            [m]; None: ``object_tolerance`` there too.
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
@@ -109,6 +111,7 @@ class StudyConfig:
     bound: float = 2.0
     first_spread: float = 1.0
     object_tolerance: float = 0.02
+    place_tolerance: float | None = None
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
     threads: int = 2
@@ -153,6 +156,10 @@ class StudyConfig:
             )
         if not self.object_tolerance > 0:
             raise VtdataError(f"object_tolerance must be > 0 [m] (the default: 0.02), got {self.object_tolerance}")
+        if self.place_tolerance is not None and not self.place_tolerance > 0:
+            raise VtdataError(
+                f"place_tolerance must be > 0 [m] (or None: object_tolerance), got {self.place_tolerance}"
+            )
         from vtwm.cem import CEMConfig, CEMError
 
         try:  # CEM's own checks of its sizes, spread, clip and noise
@@ -168,7 +175,7 @@ class StudyConfig:
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|(?:std|bound|first|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
-    r"|objects-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
+    r"|(?:objects|place)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
 
