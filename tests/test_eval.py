@@ -84,7 +84,8 @@ def test_eval_plan_runs_both_models_and_writes_a_valid_report(runs, capsys):
             assert 1 <= goal["calls"] <= 2 and trial["plans"] == goal["calls"]  # open loop: one plan per call
             assert goal["reached"] or goal["calls"] == 2  # an unreached goal used every call
             wrist, farthest = goal["wrist_distance_m"], goal["object_distance_m"]  # what the reached test read
-            assert goal["reached"] == (wrist <= 0.03 and farthest <= 0.02)
+            assert goal["object_tolerance_m"] == 0.02  # no hand lets go here: the default everywhere
+            assert goal["reached"] == (wrist <= 0.03 and farthest <= goal["object_tolerance_m"])
             assert wrist + farthest <= goal["final_distance_m"] + 1e-9  # the privileged distance sums them all
     assert report["models"]["vt"]["use_tactile"] and not report["models"]["v"]["use_tactile"]
     settings = report["models"]["vt"]["settings"]  # every setting the rows depend on, for the record
@@ -226,6 +227,23 @@ def test_object_tolerance_decides_when_a_subgoal_is_reached(runs, monkeypatch):
     assert asked and set(asked) == {0.01}
     with pytest.raises(VtdataError, match=r"--object-tolerance must be > 0 \[m\] \(the default: 0.02\)"):
         PlanEvalConfig(object_tolerance=-0.01)
+
+
+def test_place_tolerance_holds_only_the_subgoals_after_which_the_closed_hand_opens():
+    """--place-tolerance: a subgoal with the hand closed and the next one's opened at least 0.2 is a
+    placement and gets the place tolerance; closing, holding, a hand already half open and the last
+    subgoal keep the object tolerance."""
+    from vtdata.errors import VtdataError
+    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.planners import object_tolerances
+
+    hands = [0.0, 1.0, 1.0, 0.6, 0.0, 1.0, 0.9, 1.0]  # open, grasp, hold, let go, open, grasp, ..., last
+    assert object_tolerances(hands, 0.02) == [0.02] * len(hands)  # no place tolerance: the default everywhere
+    assert object_tolerances(hands, 0.02, 0.005) == [0.02, 0.02, 0.005, 0.02, 0.02, 0.02, 0.02, 0.02]
+    assert object_tolerances([1.0, 0.85, 0.0], 0.03, 0.01) == [0.03, 0.01, 0.03]  # 0.15 less is no letting go
+    assert object_tolerances([], 0.02, 0.01) == []
+    with pytest.raises(VtdataError, match=r"--place-tolerance must be > 0 \[m\]"):
+        PlanEvalConfig(place_tolerance=0.0)
 
 
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):

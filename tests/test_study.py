@@ -124,6 +124,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     tight = Study(StudyConfig(out=tmp_path, phase_subgoals=True, object_tolerance=0.01), progress=False)
     assert tight._plan("stack_cubes", "oracle") and seen[-1].object_tolerance == 0.01
     assert (tmp_path / "reports" / "plan-phases-objects-0.01m" / "stack_cubes" / "oracle.json").is_file()
+    assert all(c.place_tolerance is None for c in seen)  # --place-tolerance: at the placements alone
+    placing = Study(StudyConfig(out=tmp_path, phase_subgoals=True, place_tolerance=0.01), progress=False)
+    assert placing._plan("stack_cubes", "oracle") and seen[-1].place_tolerance == 0.01
+    assert seen[-1].object_tolerance == OBJECT_REACHED
+    assert (tmp_path / "reports" / "plan-phases-place-0.01m" / "stack_cubes" / "oracle.json").is_file()
     # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
     # is not taken for an H = 3 one)
     assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
@@ -147,6 +152,8 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(wrist_weight=-1.0)
     with pytest.raises(VtdataError, match=r"object_tolerance must be > 0 \[m\] \(the default: 0.02\)"):
         StudyConfig(object_tolerance=0.0)
+    with pytest.raises(VtdataError, match=r"place_tolerance must be > 0 \[m\]"):
+        StudyConfig(place_tolerance=-0.01)
     with pytest.raises(VtdataError, match="Valid: shared, task"):
         StudyConfig(action_scale="push")
 
@@ -278,6 +285,14 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(Study(phased, progress=False).plans) == {"every-1s", "phases", "wrist-3"}
     tight = dataclasses.replace(phased, object_tolerance=0.01)
     assert option_parts(Study(tight, progress=False).plans) == {"every-1s", "phases", "objects-0.01m", "wrist-3"}
+    both = dataclasses.replace(tight, place_tolerance=0.005)
+    assert option_parts(Study(both, progress=False).plans) == {
+        "every-1s",
+        "phases",
+        "objects-0.01m",
+        "place-0.005m",
+        "wrist-3",
+    }
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])
