@@ -295,7 +295,7 @@ def run_trial(
         goal = Goal.of_frame(encoder.encode_scene(image), milestone.frame)
         if cfg.cost == "latent+touch":
             goal.touch = encoder.encode_touch(milestone.frame)
-        cost, calls = float("nan"), 0
+        cost, calls, there = float("nan"), 0, False
         for calls in range(1, cfg.attempts + 1):
             context = _Context(planner.context, chunk)
             context.add(latents, None)
@@ -329,13 +329,14 @@ def run_trial(
                     ):
                         trace[-1]["real"].append(latents[0])
                 left -= run
-            if reached(frame, goal, tolerances[k]):
+            there = reached(frame, goal, tolerances[k])
+            if there:
                 break
         wrist_gap, object_gap = goal_gaps(frame, goal)
         rows.append(
             {
                 "phase": milestone.phase,
-                "reached": reached(frame, goal, tolerances[k]),
+                "reached": there,
                 "calls": calls,
                 "final_cost": cost,
                 "final_distance_m": state_distance(frame.wrist_pos, frame.env_state, goal),
