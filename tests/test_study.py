@@ -52,16 +52,20 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --place-tolerance, --grasp-spread, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --wrist-angle-unit, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
     from vtdata.eval.planners import OBJECT_REACHED
     from vtdata.eval.study import Study
-    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig
+    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig, option_parts
 
-    assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's default is eval-plan's
+    assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's defaults are eval-plan's
+    shared = ("first_spread", "grasp_spread", "object_tolerance", "place_tolerance", "wrist_weight", "wrist_angle_unit",
+              "subgoal_every", "phase_subgoals", "mpc", "action_scale")  # fmt: skip
+    plan_defaults = vtdata.eval.plan.PlanEvalConfig()
+    assert all(getattr(StudyConfig(), name) == getattr(plan_defaults, name) for name in shared)
     assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
     paper, study_defaults = vtwm.cem.CEMConfig(), StudyConfig()  # the study's CEM defaults are the paper's
     for name in (
@@ -129,6 +133,14 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert placing._plan("stack_cubes", "oracle") and seen[-1].place_tolerance == 0.01
     assert seen[-1].object_tolerance == OBJECT_REACHED
     assert (tmp_path / "reports" / "plan-phases-place-0.01m" / "stack_cubes" / "oracle.json").is_file()
+    # --grasp-spread, --wrist-angle-unit: the grasps' spread and the wrist term's angle, in their own folder
+    assert all((c.grasp_spread, c.wrist_angle_unit) == (1.0, 30.0) for c in seen)
+    grasping = Study(
+        StudyConfig(out=tmp_path, wrist_weight=3.0, wrist_angle_unit=10.0, grasp_spread=0.5), progress=False
+    )
+    assert grasping._plan("stack_cubes", "oracle") and (seen[-1].grasp_spread, seen[-1].wrist_angle_unit) == (0.5, 10.0)
+    assert (tmp_path / "reports" / "plan-grasp-0.5-wrist-3-angle-10" / "stack_cubes" / "oracle.json").is_file()
+    assert option_parts(tmp_path / "plan-grasp-0.5-wrist-3-angle-10") == {"grasp-0.5", "wrist-3", "angle-10"}
     # --horizon, --population, --iterations: CEM's sizes, in their own folder (a finished H = 12 evaluation
     # is not taken for an H = 3 one)
     assert all((c.cem.horizon, c.cem.population, c.cem.iterations) == (12, 36, 10) for c in seen)
@@ -146,15 +158,15 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(bound=-1.0)
     with pytest.raises(VtdataError, match="Valid: zero, hold"):
         StudyConfig(hand_init="open")
-    with pytest.raises(VtdataError, match="subgoal_every must be >= 0"):
+    with pytest.raises(VtdataError, match="--subgoal-every must be >= 0"):
         StudyConfig(subgoal_every=-1.0)
-    with pytest.raises(VtdataError, match="wrist_weight must be >= 0"):
+    with pytest.raises(VtdataError, match="--wrist-weight must be >= 0"):
         StudyConfig(wrist_weight=-1.0)
-    with pytest.raises(VtdataError, match=r"object_tolerance must be > 0 \[m\] \(the default: 0.02\)"):
+    with pytest.raises(VtdataError, match=r"--object-tolerance must be > 0 \[m\] \(the default: 0.02\)"):
         StudyConfig(object_tolerance=0.0)
-    with pytest.raises(VtdataError, match=r"place_tolerance must be > 0 \[m\]"):
+    with pytest.raises(VtdataError, match=r"--place-tolerance must be > 0 \[m\]"):
         StudyConfig(place_tolerance=-0.01)
-    with pytest.raises(VtdataError, match="Valid: shared, task"):
+    with pytest.raises(VtdataError, match=r"Unknown action_scale 'push'\. Available: shared, task"):
         StudyConfig(action_scale="push")
 
 
@@ -252,7 +264,7 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     import itertools
 
     from vtdata.eval.study import Study
-    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig
+    from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig, option_parts
 
     seen = {}
     for hand, constant, every, scale, touch, mpc, spread, sizes in itertools.product(

@@ -3,6 +3,7 @@ error is in reach units, and CEM through it finds the goal's wrist pose."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -33,6 +34,8 @@ def test_pose_error_is_in_reach_units():
     torch.testing.assert_close(err, torch.tensor([0.0, 1.0, 1.0]), atol=2e-3, rtol=0)
     flipped = pose_error(pos, -quat, np.zeros(3), np.array([1.0, 0, 0, 0]))  # q and -q: the same rotation
     torch.testing.assert_close(flipped, err)
+    ten = pose_error(pos, quat, np.zeros(3), np.array([1.0, 0, 0, 0]), rotation_unit=math.radians(10))
+    torch.testing.assert_close(ten, torch.tensor([0.0, 1.0, 3.0]), atol=6e-3, rtol=0)  # 30 degrees: 3 units of 10
 
 
 def test_commanded_pose_composes_the_plan_in_the_world_frame():
@@ -80,6 +83,8 @@ def test_cem_through_the_wrist_term_finds_the_goal_pose():
     assert result.cost < 0.1 * zero, (result.cost, zero)
     with pytest.raises(CEMError, match="wrist weight must be > 0"):
         with_wrist_term(flat, SCALE, 0.0, start, goal)
+    with pytest.raises(CEMError, match=r"rotation unit must be > 0 \[rad\]"):
+        with_wrist_term(flat, SCALE, 1.0, start, goal, rotation_unit=0.0)
     assert math.isclose(float(with_wrist_term(flat, SCALE, 2.0, start, goal)(target)[0]), 2 * float(cost(target)[0]))
 
 
@@ -90,6 +95,9 @@ def test_planners_add_the_wrist_term_only_when_asked(tmp_path):
 
     with pytest.raises(VtdataError, match="--wrist-weight must be >= 0"):
         PlanEvalConfig(wrist_weight=-1.0)
+    for bad in (0.0, 200.0):
+        with pytest.raises(VtdataError, match=r"--wrist-angle-unit must be in \(0, 180\] \[deg\]"):
+            PlanEvalConfig(wrist_angle_unit=bad)
     cfg = PlanEvalConfig(wrist_weight=1.0, cem=CEMConfig(horizon=4, iterations=5, seed=0))
     planner = make_planner("copy-last", cfg, tmp_path, SCALE)
     assert planner.wrist_weight == 1.0
@@ -104,3 +112,13 @@ def test_planners_add_the_wrist_term_only_when_asked(tmp_path):
     assert paper.wrist_weight == 0.0 and float(paper.cost(obs, goal)(torch.zeros(2, 4, PLAN_DIM)).std()) == 0.0
     with pytest.raises(ValueError, match="wrist pose now"):
         planner.cost(Observation(vision, None, torch.zeros(0, 5, 8)), goal)
+    # --wrist-angle-unit 10: a plan that only turns the wrist costs three times what it does under 30 degrees
+    turned = dataclasses.replace(goal, wrist_pos=start[0])
+    turning = torch.zeros(1, 4, PLAN_DIM)
+    turning[0, :, 5] = 1.0
+    assert planner.wrist_angle_unit == ROTATION_UNIT
+    strict = make_planner("copy-last", dataclasses.replace(cfg, wrist_angle_unit=10.0), tmp_path, SCALE)
+    assert math.isclose(strict.wrist_angle_unit, math.radians(10))
+    plans = torch.cat([turning, torch.zeros(1, 4, PLAN_DIM)])  # turning, and staying where the goal is
+    terms = [float((c := p.cost(obs, turned)(plans))[0] - c[1]) for p in (strict, planner)]  # the wrist terms
+    assert terms[1] > 0 and math.isclose(terms[0], 3 * terms[1], rel_tol=1e-4), terms

@@ -71,14 +71,18 @@ def commanded_pose(
     return pos, quat / quat.norm(dim=-1, keepdim=True)
 
 
-def pose_error(pos: torch.Tensor, quat: torch.Tensor, goal_pos: np.ndarray, goal_quat: np.ndarray) -> torch.Tensor:
-    """Wrist pose error ``(P,)`` in reach units: distance / :data:`POSITION_UNIT` + angle / :data:`ROTATION_UNIT`."""
+def pose_error(
+    pos: torch.Tensor, quat: torch.Tensor, goal_pos: np.ndarray, goal_quat: np.ndarray,
+    rotation_unit: float = ROTATION_UNIT,
+) -> torch.Tensor:  # fmt: skip
+    """Wrist pose error ``(P,)`` in reach units: distance / :data:`POSITION_UNIT` + angle / ``rotation_unit``
+    (the angle [rad] that weighs as much as 3 cm; :data:`ROTATION_UNIT` by default)."""
     gp = torch.as_tensor(np.asarray(goal_pos, np.float32))
     gq = torch.as_tensor(np.asarray(goal_quat, np.float32))
     gq = gq / gq.norm()
     distance = (pos - gp).norm(dim=-1)  # (P,)
     angle = 2 * torch.acos((quat * gq).sum(-1).abs().clamp(max=1.0))  # (P,) [rad], either sign of q
-    return distance / POSITION_UNIT + angle / ROTATION_UNIT
+    return distance / POSITION_UNIT + angle / rotation_unit
 
 
 def with_wrist_term(
@@ -87,6 +91,7 @@ def with_wrist_term(
     weight: float,
     start: tuple[np.ndarray, np.ndarray],
     goal: tuple[np.ndarray, np.ndarray],
+    rotation_unit: float = ROTATION_UNIT,
 ) -> Callable[[torch.Tensor], torch.Tensor]:
     """``cost(plan) + weight * pose_error(commanded end pose, goal pose)``.
 
@@ -96,12 +101,15 @@ def with_wrist_term(
         weight: Weight of the wrist term (> 0).
         start: The wrist's position [m] and orientation (w, x, y, z) now.
         goal: The goal frame's wrist position [m] and orientation (w, x, y, z).
+        rotation_unit: The wrist angle that counts as much as 3 cm [rad] (> 0).
     """
     if not weight > 0:
         raise CEMError(f"the wrist weight must be > 0, got {weight}")
+    if not rotation_unit > 0:
+        raise CEMError(f"the wrist term's rotation unit must be > 0 [rad], got {rotation_unit}")
 
     def total(plan: torch.Tensor) -> torch.Tensor:
         pos, quat = commanded_pose(plan, scale, *start)
-        return cost(plan) + weight * pose_error(pos, quat, *goal).to(torch.float32)
+        return cost(plan) + weight * pose_error(pos, quat, *goal, rotation_unit).to(torch.float32)
 
     return total

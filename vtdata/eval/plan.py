@@ -14,6 +14,7 @@ predicate at the end.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,7 @@ from vtdata.eval.planners import (
     Planner,
     RandomPlanner,
     WorldModelPlanner,
+    closing_subgoals,
     goal_gaps,
     object_tolerances,
     reached,
@@ -82,6 +84,9 @@ class PlanEvalConfig:
             wrist pose ends from the subgoal frame's, in reach units (1: 3 cm or 30 degrees; see
             :mod:`vtwm.wrist_cost`). The robot's own proprioception, no model needed (``random`` searches
             nothing, so draws its plans as without it). 0: none, the paper's.
+        wrist_angle_unit: The wrist term's angle that weighs as much as 3 cm [deg]; 30 by default. On
+            stack_cubes the wrist stayed 16-21 degrees turned from the demonstrator's through the approach
+            (0.6 units, against the cube's image) and the fingers came down on the cube's edge; 10 turns it.
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
@@ -100,6 +105,10 @@ class PlanEvalConfig:
             trial's first subgoal alone (1: every subgoal alike, the paper's way). push's first subgoal is
             the long approach from the reset, which the paper's spread does not reach; stack_cubes' later
             subgoals (grasp, place) fail with twice that spread.
+        grasp_spread: The same factor at a subgoal on the way to which the hand closes (a grasp, see
+            :func:`~vtdata.eval.planners.closing_subgoals`; 1: like the others, the paper's way). With the
+            paper's spread a grasp plan's wrist wanders a few cm while the fingers close, and pushes or
+            tips the cube it is closing on (stack_cubes, docs/study-log.md) though it ends on target.
         object_tolerance: A subgoal is reached (no further CEM call for it) with the wrist within 3 cm
             of the subgoal frame's and every task object within this distance of where it was then [m];
             2 cm by default. stack_cubes' placement counted as reached with the cube 2.8 cm off the lower
@@ -125,12 +134,14 @@ class PlanEvalConfig:
     cost: str = field(default="latent", metadata={"choices": COSTS})
     touch_weight: float = 1.0
     wrist_weight: float = 0.0
+    wrist_angle_unit: float = 30.0
     max_demo_seconds: float = 40.0
     subgoal_every: float = 0.0
     phase_subgoals: bool = False
     exact_rollout: bool = False
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     first_spread: float = 1.0
+    grasp_spread: float = 1.0
     object_tolerance: float = OBJECT_REACHED
     place_tolerance: float | None = None
     threads: int = 1
@@ -157,9 +168,9 @@ class PlanEvalConfig:
             raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
         if not self.wrist_weight >= 0:
             raise VtdataError(f"--wrist-weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
-        if not self.first_spread > 0:
+        if not 0 < self.wrist_angle_unit <= 180:
             raise VtdataError(
-                f"--first-spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
+                f"--wrist-angle-unit must be in (0, 180] [deg] (the default: 30), got {self.wrist_angle_unit}"
             )
         if not self.object_tolerance > 0:
             raise VtdataError(
@@ -169,10 +180,14 @@ class PlanEvalConfig:
             raise VtdataError(
                 f"--place-tolerance must be > 0 [m] (or left out: --object-tolerance), got {self.place_tolerance}"
             )
-        try:  # CEM's own checks of the first subgoal's widened spread and clip, before any trial runs
-            self.cem.widened(self.first_spread)
-        except CEMError as error:
-            raise VtdataError(f"--first-spread {self.first_spread:g} gives the first subgoal: {error}") from None
+        for flag, factor, which in (("--first-spread", self.first_spread, "the first subgoal"),
+                                    ("--grasp-spread", self.grasp_spread, "a grasp's subgoal")):  # fmt: skip
+            if not factor > 0:
+                raise VtdataError(f"{flag} must be > 0 (1: {which} like the others), got {factor}")
+            try:  # CEM's own checks of the widened spread and clip, before any trial runs
+                self.cem.widened(factor)
+            except CEMError as error:
+                raise VtdataError(f"{flag} {factor:g} gives {which}: {error}") from None
         if self.seed < 0 or not self.max_demo_seconds > 0:
             raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
         for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
@@ -289,6 +304,7 @@ def run_trial(
     plan_time, plans, rows = 0.0, 0, []
     hands = [float(m.frame.hand_state) for m in demo.subgoals]
     tolerances = object_tolerances(hands, cfg.object_tolerance, cfg.place_tolerance)
+    grasps = closing_subgoals(hands, float(frame.hand_state))
     for k, milestone in enumerate(demo.subgoals):
         image = goal_images[k] if goal_images is not None else milestone.frame.scene
         assert image is not None
@@ -305,7 +321,7 @@ def run_trial(
                 sim = env.snapshot() if isinstance(planner, OraclePlanner) else None
                 obs = context.observation(sim, (frame.wrist_pos, frame.wrist_quat))
                 hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
-                spread = cfg.first_spread if k == 0 else 1.0
+                spread = (cfg.first_spread if k == 0 else 1.0) * (cfg.grasp_spread if grasps[k] else 1.0)
                 result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand, spread=spread)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:
@@ -373,7 +389,7 @@ def make_planner(
     (the oracle's ``latent+touch`` cost encodes touch with ``live``, a :class:`LiveEncoder` with touch),
     with ``cfg.wrist_weight``'s wrist term."""
     planner = _planner(spec, cfg, root, scale, ckpt_model, live)
-    planner.wrist_weight = cfg.wrist_weight
+    planner.wrist_weight, planner.wrist_angle_unit = cfg.wrist_weight, math.radians(cfg.wrist_angle_unit)
     return planner
 
 

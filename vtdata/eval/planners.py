@@ -37,7 +37,7 @@ from vtwm.cem import (
 )
 from vtwm.encoders.base import FrameEncoder
 from vtwm.model import WorldModel
-from vtwm.wrist_cost import with_wrist_term
+from vtwm.wrist_cost import ROTATION_UNIT, with_wrist_term
 
 Cost = Callable[[torch.Tensor], torch.Tensor]
 REFERENCES = ("oracle", "copy-last", "random")  # --checkpoint names that are not checkpoint files
@@ -105,6 +105,14 @@ def object_tolerances(hands: list[float], default: float, place: float | None = 
     return out
 
 
+def closing_subgoals(hands: list[float], start_hand: float) -> list[bool]:
+    """Per subgoal, whether the hand closes on the way to it: its closure ``hands`` is at least
+    ``HAND_CLOSED`` and the hand before it (the previous subgoal's, or ``start_hand`` for the first)
+    at least ``HAND_OPENS`` more open. A grasp: the fingers close on what is under them."""
+    before = [start_hand, *hands][: len(hands)]
+    return [h >= HAND_CLOSED and b <= h - HAND_OPENS for b, h in zip(before, hands, strict=True)]
+
+
 def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:
     """Whether ``frame`` is at ``goal``: the wrist within 3 cm, every object within ``object_tolerance``.
 
@@ -147,13 +155,14 @@ class Planner:
     Attributes:
         wrist_weight: Weight of the wrist term added to the cost (:func:`vtwm.wrist_cost.with_wrist_term`:
             the plan's commanded wrist pose against the goal frame's); 0, the paper's way: none.
+        wrist_angle_unit: The wrist term's angle that weighs as much as 3 cm [rad].
     """
 
     name = "planner"
 
     def __init__(self, scale: ActionScale, config: CEMConfig, context: int = 1, use_tactile: bool = False) -> None:
         self.scale, self.config, self.context, self.use_tactile = scale, config, context, use_tactile
-        self.wrist_weight = 0.0
+        self.wrist_weight, self.wrist_angle_unit = 0.0, ROTATION_UNIT
 
     def plan(
         self, obs: Observation, goal: Goal, horizon: int, seed: int, hand: float | None = None, spread: float = 1.0
@@ -173,7 +182,8 @@ class Planner:
             raise ValueError(
                 "the wrist term needs the wrist pose now (Observation.wrist) and the goal's (Goal.wrist_quat)"
             )
-        return with_wrist_term(base, self.scale, self.wrist_weight, obs.wrist, (goal.wrist_pos, goal.wrist_quat))
+        goal_pose = (goal.wrist_pos, goal.wrist_quat)
+        return with_wrist_term(base, self.scale, self.wrist_weight, obs.wrist, goal_pose, self.wrist_angle_unit)
 
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
         """The cost CEM minimizes: ``(P, H, 7)`` candidates -> ``(P,)``."""

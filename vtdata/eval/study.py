@@ -86,6 +86,8 @@ class Study:
             parts.append(f"bound-{c.bound:g}")
         if c.first_spread != 1.0:
             parts.append(f"first-{c.first_spread:g}")
+        if c.grasp_spread != 1.0:
+            parts.append(f"grasp-{c.grasp_spread:g}")
         if c.object_tolerance != 0.02:
             parts.append(f"objects-{c.object_tolerance:g}m")
         if c.place_tolerance is not None:
@@ -94,6 +96,8 @@ class Study:
             parts.append(f"noise-{c.noise_beta:g}")
         if c.wrist_weight:
             parts.append(f"wrist-{c.wrist_weight:g}")
+        if c.wrist_angle_unit != 30.0:
+            parts.append(f"angle-{c.wrist_angle_unit:g}")
         for name, paper in (("population", 36), ("iterations", 10), ("horizon", 12)):
             if getattr(c, name) != paper:
                 parts.append(f"{name}-{getattr(c, name)}")
@@ -240,25 +244,15 @@ class Study:
         return True
 
     def _plan(self, task: str, planner: str, run_suffix: str = "") -> bool:
-        from vtdata.eval.plan import PlanEvalConfig
         from vtdata.eval.planners import REFERENCES
         from vtdata.eval.trial_log import plain
         from vtdata.eval.trials import evaluate_plans
-        from vtwm.cem import CEMConfig
 
         path = self.plans / task / f"{planner}.json"
         if path.is_file():
             return False
-        c = self.cfg
-        cem = CEMConfig(population=c.population, iterations=c.iterations, horizon=c.horizon, hand_init=c.hand_init,
-                        hand_constant=c.hand_constant, init_std=c.init_std, bound=c.bound,
-                        noise_beta=c.noise_beta)  # fmt: skip
-        cost = "latent+touch" if c.touch_cost and planner in FEELING else "latent"
-        cfg = PlanEvalConfig(task=task, trials=c.trials, protocol="paper", cem=cem, threads=c.threads, cost=cost,
-                             workers=c.workers, subgoal_every=c.subgoal_every, action_scale=c.action_scale,
-                             phase_subgoals=c.phase_subgoals, object_tolerance=c.object_tolerance,
-                             place_tolerance=c.place_tolerance,
-                             mpc=c.mpc, wrist_weight=c.wrist_weight, first_spread=c.first_spread)  # fmt: skip
+        cost = "latent+touch" if self.cfg.touch_cost and planner in FEELING else "latent"
+        cfg = self.cfg.plan_eval_config(task, cost)
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
         spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials

@@ -6,11 +6,15 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vtdata.errors import VtdataError
 
-HAND_INITS = ("zero", "hold", "goal")  # as vtwm.cem.HAND_INITS (not imported: torch)
-ACTION_SCALES = ("shared", "task")  # as vtdata.eval.plan.ACTION_SCALES
+if TYPE_CHECKING:
+    from vtdata.eval.plan import PlanEvalConfig
+
+HAND_INITS = ("zero", "hold", "goal")  # the CLI's choices, as vtwm.cem.HAND_INITS (not imported here: torch)
+ACTION_SCALES = ("shared", "task")  # the CLI's choices, as vtdata.eval.plan.ACTION_SCALES
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
@@ -66,6 +70,8 @@ class StudyConfig:
         bound: CEM's clip of every action entry in plan units (eval-plan --bound); 2, the paper's.
         first_spread: Factor on that spread and clip for each trial's first subgoal alone (eval-plan
             --first-spread); 1, the paper's: every subgoal alike.
+        grasp_spread: The same factor at each subgoal on the way to which the hand closes (eval-plan
+            --grasp-spread); 1, the paper's.
         object_tolerance: A subgoal is reached with every task object this close to the subgoal frame's
             (eval-plan --object-tolerance) [m]; 0.02, the default.
         place_tolerance: The same at a subgoal after which the hand lets go (eval-plan --place-tolerance)
@@ -74,6 +80,8 @@ class StudyConfig:
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
             frame's, this much (eval-plan --wrist-weight); 0, the paper's: images only.
+        wrist_angle_unit: The wrist angle that term weighs as much as 3 cm (eval-plan --wrist-angle-unit)
+            [deg]; 30, the default.
         threads: Physics threads of the oracle.
         workers: Processes recording episodes and running planning trials at once (record/eval-plan --workers).
         seed: Base seed of the recordings (trials start at 10000).
@@ -110,10 +118,12 @@ class StudyConfig:
     init_std: float = 1.0
     bound: float = 2.0
     first_spread: float = 1.0
+    grasp_spread: float = 1.0
     object_tolerance: float = 0.02
     place_tolerance: float | None = None
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
+    wrist_angle_unit: float = 30.0
     threads: int = 2
     workers: int = 1
     seed: int = 0
@@ -144,37 +154,33 @@ class StudyConfig:
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
         check_frame_sizes(self.scene_hw)
-        if self.hand_init not in HAND_INITS:
-            raise VtdataError(f"Unknown hand_init {self.hand_init!r}. Valid: {', '.join(HAND_INITS)}")
-        if not self.subgoal_every >= 0:
-            raise VtdataError(f"subgoal_every must be >= 0 [s], got {self.subgoal_every}")
-        if not self.wrist_weight >= 0:
-            raise VtdataError(f"wrist_weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
-        if not self.first_spread > 0:
-            raise VtdataError(
-                f"first_spread must be > 0 (1: the first subgoal like the others), got {self.first_spread}"
-            )
-        if not self.object_tolerance > 0:
-            raise VtdataError(f"object_tolerance must be > 0 [m] (the default: 0.02), got {self.object_tolerance}")
-        if self.place_tolerance is not None and not self.place_tolerance > 0:
-            raise VtdataError(
-                f"place_tolerance must be > 0 [m] (or None: object_tolerance), got {self.place_tolerance}"
-            )
+        self.plan_eval_config(self.held_out)  # the planning options, checked as eval-plan checks them
+        self.out = Path(self.out)
+
+    def plan_eval_config(self, task: str, cost: str = "latent") -> PlanEvalConfig:
+        """The eval-plan settings the plan stages run ``task`` with (``cost``: the planner's), checked by
+        :class:`~vtdata.eval.plan.PlanEvalConfig` and :class:`~vtwm.cem.CEMConfig` themselves."""
+        from vtdata.eval.plan import PlanEvalConfig
         from vtwm.cem import CEMConfig, CEMError
 
-        try:  # CEM's own checks of its sizes, spread, clip and noise
-            CEMConfig(population=self.population, iterations=self.iterations, horizon=self.horizon,
-                      init_std=self.init_std, bound=self.bound, noise_beta=self.noise_beta)  # fmt: skip
+        try:
+            cem = CEMConfig(population=self.population, iterations=self.iterations, horizon=self.horizon,
+                            hand_init=self.hand_init, hand_constant=self.hand_constant, init_std=self.init_std,
+                            bound=self.bound, noise_beta=self.noise_beta)  # fmt: skip
         except CEMError as error:
             raise VtdataError(str(error)) from None
-        if self.action_scale not in ACTION_SCALES:
-            raise VtdataError(f"Unknown action_scale {self.action_scale!r}. Valid: {', '.join(ACTION_SCALES)}")
-        self.out = Path(self.out)
+        return PlanEvalConfig(
+            task=task, trials=self.trials, protocol="paper", cem=cem, threads=self.threads, cost=cost,
+            workers=self.workers, subgoal_every=self.subgoal_every, phase_subgoals=self.phase_subgoals,
+            action_scale=self.action_scale, object_tolerance=self.object_tolerance,
+            place_tolerance=self.place_tolerance, mpc=self.mpc, wrist_weight=self.wrist_weight,
+            wrist_angle_unit=self.wrist_angle_unit, first_spread=self.first_spread, grasp_spread=self.grasp_spread,
+        )  # fmt: skip
 
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|first|noise|wrist)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
     r"|(?:objects|place)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
