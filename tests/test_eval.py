@@ -246,19 +246,20 @@ def test_place_tolerance_holds_only_the_subgoals_after_which_the_closed_hand_ope
         PlanEvalConfig(place_tolerance=0.0)
 
 
-def test_grasp_spread_narrows_cem_at_the_subgoals_where_the_hand_closes(runs, monkeypatch):
-    """--grasp-spread: a subgoal on the way to which the hand closes by at least 0.2 to 0.8 or more is a
-    grasp; its CEM calls start from that factor on the spread and clip, on top of the first subgoal's."""
+def test_grasp_and_release_spreads_narrow_cem_where_the_hand_closes_and_opens(runs, monkeypatch):
+    """--grasp-spread / --release-spread: a subgoal on the way to which the hand closes by at least 0.2 to
+    0.8 or more is a grasp, one where a hand closed 0.8 or more opens by at least 0.2 a release; their CEM
+    calls start from that factor on the spread and clip, on top of the first subgoal's."""
     from vtdata.errors import VtdataError
     from vtdata.eval import plan as plan_module
     from vtdata.eval import planners
     from vtdata.eval.plan import PlanEvalConfig
 
-    assert planners.closing_subgoals([0.0, 1.0, 1.0, 0.0, 0.9, 0.7], 0.0) == [False, True, False, False, True, False]
-    assert planners.closing_subgoals([1.0, 1.0], 0.0) == [True, False]  # closed on the way to the first
-    assert planners.closing_subgoals([1.0, 1.0], 0.9) == [False, False]  # started with it closed: held
-    assert planners.closing_subgoals([0.7, 0.85], 0.6) == [False, False]  # 0.7 is not closed; 0.15 more is no grasp
-    assert planners.closing_subgoals([], 0.0) == []
+    assert planners.hand_moves([0.0, 1.0, 1.0, 0.0, 0.9, 0.7], 0.0) == [0, 1, 0, -1, 1, -1]
+    assert planners.hand_moves([1.0, 1.0], 0.0) == [1, 0]  # closed on the way to the first
+    assert planners.hand_moves([1.0, 0.5], 0.9) == [0, -1]  # started with it closed: held, then let go
+    assert planners.hand_moves([0.7, 0.85, 0.7], 0.6) == [0, 0, 0]  # 0.7 is not closed; 0.15 is no grasp, no release
+    assert planners.hand_moves([], 0.0) == []
     seen = []  # (init_std, bound) of every CEM call, in trial order
     real_cem = planners.cem
 
@@ -267,26 +268,30 @@ def test_grasp_spread_narrows_cem_at_the_subgoals_where_the_hand_closes(runs, mo
         return real_cem(cost, dim, cfg, mean)
 
     monkeypatch.setattr(planners, "cem", spy)
-    hands = []  # the subgoals' hand closures the trial judged
+    moves = []  # what the hand does on the way to each subgoal, as the trial judged it
 
-    def closing(subgoal_hands, start_hand):
-        hands.extend(subgoal_hands)
-        return planners.closing_subgoals(subgoal_hands, start_hand)
+    def judged(subgoal_hands, start_hand):
+        moves.extend(planners.hand_moves(subgoal_hands, start_hand))
+        return moves
 
-    monkeypatch.setattr(plan_module, "closing_subgoals", closing)
+    monkeypatch.setattr(plan_module, "hand_moves", judged)
     out = runs["root"] / "grasp" / "copy.json"
     argv = ["eval-plan", "--task", "stack_cubes", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]
-    small += ["--phase-subgoals", "--subgoals", "grasp", "lift", "--first-spread", "2", "--grasp-spread", "0.5"]
-    assert cli_main([*argv, *small, "--out", str(out)]) == 0
+    small += ["--phase-subgoals", "--subgoals", "lift", "release", "--first-spread", "2"]
+    assert cli_main([*argv, *small, "--grasp-spread", "0.5", "--release-spread", "0.25", "--out", str(out)]) == 0
     (trial,) = json.loads(out.read_text())["models"]["copy-last"]["per_trial"]
-    assert [s["phase"] for s in trial["subgoals"]] == ["approach", "descend", "grasp", "lift"]
-    assert hands[1] < 0.05 and hands[2] > 0.95 and len(seen) == 4  # the grasp closes the hand; one call each
-    assert seen == [(2.0, 4.0), (1.0, 2.0), (0.5, 1.0), (1.0, 2.0)]
-    with pytest.raises(VtdataError, match="--grasp-spread must be > 0"):
-        PlanEvalConfig(grasp_spread=-1.0)
+    phases = ["approach", "descend", "grasp", "lift", "carry", "align", "lower", "release"]
+    assert [s["phase"] for s in trial["subgoals"]] == phases and len(seen) == len(phases)  # one call each
+    assert moves == [0, 0, 1, 0, 0, 0, 0, -1]  # the hand closes at the grasp and opens at the release
+    assert seen == [(2.0, 4.0), (1.0, 2.0), (0.5, 1.0), *[(1.0, 2.0)] * 4, (0.25, 0.5)]
+    for flag in ("grasp_spread", "release_spread"):
+        with pytest.raises(VtdataError, match=f"--{flag.replace('_', '-')} must be > 0"):
+            PlanEvalConfig(**{flag: -1.0})
     with pytest.raises(VtdataError, match=r"--grasp-spread 0.01 gives a grasp's subgoal: .*min_std"):
         PlanEvalConfig(grasp_spread=0.01)
+    with pytest.raises(VtdataError, match=r"--release-spread 0.01 gives a release's subgoal: .*min_std"):
+        PlanEvalConfig(release_spread=0.01)
 
 
 def test_the_touch_cost_plans_with_a_model_that_imagines_touch_only(runs, capsys):

@@ -52,7 +52,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --place-tolerance, --grasp-spread, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --wrist-angle-unit, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --place-tolerance, --grasp-spread, --release-spread, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --wrist-angle-unit, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
     import vtdata.eval.plan
     import vtdata.eval.trials
     import vtwm.cem
@@ -62,7 +62,7 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig, option_parts
 
     assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's defaults are eval-plan's
-    shared = ("first_spread", "grasp_spread", "object_tolerance", "place_tolerance", "wrist_weight", "wrist_angle_unit",
+    shared = ("first_spread", "grasp_spread", "release_spread", "object_tolerance", "place_tolerance", "wrist_weight", "wrist_angle_unit",
               "subgoal_every", "phase_subgoals", "mpc", "action_scale")  # fmt: skip
     plan_defaults = vtdata.eval.plan.PlanEvalConfig()
     assert all(getattr(StudyConfig(), name) == getattr(plan_defaults, name) for name in shared)
@@ -133,8 +133,12 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert placing._plan("stack_cubes", "oracle") and seen[-1].place_tolerance == 0.01
     assert seen[-1].object_tolerance == OBJECT_REACHED
     assert (tmp_path / "reports" / "plan-phases-place-0.01m" / "stack_cubes" / "oracle.json").is_file()
-    # --grasp-spread, --wrist-angle-unit: the grasps' spread and the wrist term's angle, in their own folder
-    assert all((c.grasp_spread, c.wrist_angle_unit) == (1.0, 30.0) for c in seen)
+    # --grasp-spread, --release-spread, --wrist-angle-unit: the spreads where the hand closes and opens and
+    # the wrist term's angle, in their own folder
+    assert all((c.grasp_spread, c.release_spread, c.wrist_angle_unit) == (1.0, 1.0, 30.0) for c in seen)
+    releasing = Study(StudyConfig(out=tmp_path, release_spread=0.5), progress=False)
+    assert releasing._plan("rack_plate", "oracle") and seen[-1].release_spread == 0.5
+    assert (tmp_path / "reports" / "plan-release-0.5" / "rack_plate" / "oracle.json").is_file()
     grasping = Study(
         StudyConfig(out=tmp_path, wrist_weight=3.0, wrist_angle_unit=10.0, grasp_spread=0.5), progress=False
     )

@@ -184,7 +184,7 @@ def test_phase_subgoals_end_every_phase_of_the_demonstrator_up_to_the_last_subgo
     """--phase-subgoals: stack_cubes' declared subgoals (lift, retreat) stay where they were, and every phase
     before the last one ends in a subgoal of its own, so none spans a change of the hand's command."""
     from teleop.demos.milestones import demonstrate
-    from vtdata.eval.planners import closing_subgoals, object_tolerances
+    from vtdata.eval.planners import hand_moves, object_tolerances
 
     env = SimEnv("stack_cubes", EnvConfig(render_camera=False, render_tactile=False))
     max_steps = round(40 / env.config.ctrl_dt)
@@ -199,8 +199,11 @@ def test_phase_subgoals_end_every_phase_of_the_demonstrator_up_to_the_last_subgo
     assert hands[grasp - 1] < 0.05 and hands[grasp] > 0.95  # the descent ends open, the grasp closed
     tolerances = object_tolerances(hands, 0.02, 0.01)  # --place-tolerance: the cube set down, before letting go
     assert [m.phase for m, t in zip(demo.subgoals, tolerances, strict=True) if t == 0.01] == ["lower"]
-    closing = closing_subgoals(hands, float(demo.start.frame.hand_state))  # --grasp-spread: the grasp alone
-    assert [m.phase for m, c in zip(demo.subgoals, closing, strict=True) if c] == ["grasp"]
+    moves = hand_moves(hands, float(demo.start.frame.hand_state))  # --grasp-spread, --release-spread
+    assert [(m.phase, move) for m, move in zip(demo.subgoals, moves, strict=True) if move] == [
+        ("grasp", 1),
+        ("release", -1),
+    ]
     both = demonstrate(env, seed=10_001, max_steps=max_steps, every=30, phase_ends=True)
     steps = [both.start.step] + [m.step for m in both.subgoals]
     assert steps == sorted(set(steps)) and max(b - a for a, b in itertools.pairwise(steps)) <= 30  # no frame twice

@@ -41,8 +41,8 @@ from vtdata.eval.planners import (
     Planner,
     RandomPlanner,
     WorldModelPlanner,
-    closing_subgoals,
     goal_gaps,
+    hand_moves,
     object_tolerances,
     reached,
     state_distance,
@@ -106,9 +106,12 @@ class PlanEvalConfig:
             the long approach from the reset, which the paper's spread does not reach; stack_cubes' later
             subgoals (grasp, place) fail with twice that spread.
         grasp_spread: The same factor at a subgoal on the way to which the hand closes (a grasp, see
-            :func:`~vtdata.eval.planners.closing_subgoals`; 1: like the others, the paper's way). With the
+            :func:`~vtdata.eval.planners.hand_moves`; 1: like the others, the paper's way). With the
             paper's spread a grasp plan's wrist wanders a few cm while the fingers close, and pushes or
             tips the cube it is closing on (stack_cubes, docs/study-log.md) though it ends on target.
+        release_spread: The same at a subgoal on the way to which the closed hand opens (a release);
+            rack_plate's plate, set down in its slot, is pushed out of it (1 cm of play) by the wrist's
+            wandering while the fingers open.
         object_tolerance: A subgoal is reached (no further CEM call for it) with the wrist within 3 cm
             of the subgoal frame's and every task object within this distance of where it was then [m];
             2 cm by default. stack_cubes' placement counted as reached with the cube 2.8 cm off the lower
@@ -142,6 +145,7 @@ class PlanEvalConfig:
     action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
     first_spread: float = 1.0
     grasp_spread: float = 1.0
+    release_spread: float = 1.0
     object_tolerance: float = OBJECT_REACHED
     place_tolerance: float | None = None
     threads: int = 1
@@ -181,7 +185,8 @@ class PlanEvalConfig:
                 f"--place-tolerance must be > 0 [m] (or left out: --object-tolerance), got {self.place_tolerance}"
             )
         for flag, factor, which in (("--first-spread", self.first_spread, "the first subgoal"),
-                                    ("--grasp-spread", self.grasp_spread, "a grasp's subgoal")):  # fmt: skip
+                                    ("--grasp-spread", self.grasp_spread, "a grasp's subgoal"),
+                                    ("--release-spread", self.release_spread, "a release's subgoal")):  # fmt: skip
             if not factor > 0:
                 raise VtdataError(f"{flag} must be > 0 (1: {which} like the others), got {factor}")
             try:  # CEM's own checks of the widened spread and clip, before any trial runs
@@ -304,7 +309,8 @@ def run_trial(
     plan_time, plans, rows = 0.0, 0, []
     hands = [float(m.frame.hand_state) for m in demo.subgoals]
     tolerances = object_tolerances(hands, cfg.object_tolerance, cfg.place_tolerance)
-    grasps = closing_subgoals(hands, float(frame.hand_state))
+    moves = hand_moves(hands, float(frame.hand_state))
+    at_move = {1: cfg.grasp_spread, -1: cfg.release_spread, 0: 1.0}  # CEM's spread where the hand closes, opens
     for k, milestone in enumerate(demo.subgoals):
         image = goal_images[k] if goal_images is not None else milestone.frame.scene
         assert image is not None
@@ -321,7 +327,7 @@ def run_trial(
                 sim = env.snapshot() if isinstance(planner, OraclePlanner) else None
                 obs = context.observation(sim, (frame.wrist_pos, frame.wrist_quat))
                 hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
-                spread = (cfg.first_spread if k == 0 else 1.0) * (cfg.grasp_spread if grasps[k] else 1.0)
+                spread = (cfg.first_spread if k == 0 else 1.0) * at_move[moves[k]]
                 result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand, spread=spread)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:

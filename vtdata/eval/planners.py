@@ -105,12 +105,16 @@ def object_tolerances(hands: list[float], default: float, place: float | None = 
     return out
 
 
-def closing_subgoals(hands: list[float], start_hand: float) -> list[bool]:
-    """Per subgoal, whether the hand closes on the way to it: its closure ``hands`` is at least
-    ``HAND_CLOSED`` and the hand before it (the previous subgoal's, or ``start_hand`` for the first)
-    at least ``HAND_OPENS`` more open. A grasp: the fingers close on what is under them."""
+def hand_moves(hands: list[float], start_hand: float) -> list[int]:
+    """Per subgoal, what the hand does on the way to it: 1, it closes (a grasp: its closure ``hands`` is
+    at least ``HAND_CLOSED`` and the hand before it, the previous subgoal's or ``start_hand`` for the
+    first, at least ``HAND_OPENS`` more open); -1, it opens (a release: the hand before it closed at
+    least ``HAND_CLOSED``, and this one at least ``HAND_OPENS`` more open); 0, neither."""
     before = [start_hand, *hands][: len(hands)]
-    return [h >= HAND_CLOSED and b <= h - HAND_OPENS for b, h in zip(before, hands, strict=True)]
+    return [
+        1 if h >= HAND_CLOSED and b <= h - HAND_OPENS else -1 if b >= HAND_CLOSED and h <= b - HAND_OPENS else 0
+        for b, h in zip(before, hands, strict=True)
+    ]
 
 
 def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:

@@ -88,6 +88,8 @@ class Study:
             parts.append(f"first-{c.first_spread:g}")
         if c.grasp_spread != 1.0:
             parts.append(f"grasp-{c.grasp_spread:g}")
+        if c.release_spread != 1.0:
+            parts.append(f"release-{c.release_spread:g}")
         if c.object_tolerance != 0.02:
             parts.append(f"objects-{c.object_tolerance:g}m")
         if c.place_tolerance is not None:

@@ -72,6 +72,7 @@ class StudyConfig:
             --first-spread); 1, the paper's: every subgoal alike.
         grasp_spread: The same factor at each subgoal on the way to which the hand closes (eval-plan
             --grasp-spread); 1, the paper's.
+        release_spread: The same where the closed hand opens (eval-plan --release-spread); 1, the paper's.
         object_tolerance: A subgoal is reached with every task object this close to the subgoal frame's
             (eval-plan --object-tolerance) [m]; 0.02, the default.
         place_tolerance: The same at a subgoal after which the hand lets go (eval-plan --place-tolerance)
@@ -119,6 +120,7 @@ class StudyConfig:
     bound: float = 2.0
     first_spread: float = 1.0
     grasp_spread: float = 1.0
+    release_spread: float = 1.0
     object_tolerance: float = 0.02
     place_tolerance: float | None = None
     noise_beta: float = 0.0
@@ -175,12 +177,13 @@ class StudyConfig:
             action_scale=self.action_scale, object_tolerance=self.object_tolerance,
             place_tolerance=self.place_tolerance, mpc=self.mpc, wrist_weight=self.wrist_weight,
             wrist_angle_unit=self.wrist_angle_unit, first_spread=self.first_spread, grasp_spread=self.grasp_spread,
+            release_spread=self.release_spread,
         )  # fmt: skip
 
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|first|grasp|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
     r"|(?:objects|place)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
