@@ -86,7 +86,8 @@ class PlanEvalConfig:
             nothing, so draws its plans as without it). 0: none, the paper's.
         wrist_angle_unit: The wrist term's angle that weighs as much as 3 cm [deg]; 30 by default. On
             stack_cubes the wrist stayed 16-21 degrees turned from the demonstrator's through the approach
-            (0.6 units, against the cube's image) and the fingers came down on the cube's edge; 10 turns it.
+            (0.6 units, against the cube's image) and the fingers came down on the cube's edge; 10 turned it
+            there, and with ``grasp_spread`` 0.5 lost other trials later (docs/study-log.md, twelfth session).
         max_demo_seconds: Longest demonstration run for the goals [s].
         subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
             since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
