@@ -92,19 +92,6 @@ def goal_gaps(frame: Frame, goal: Goal) -> tuple[float, float]:
     return float(np.linalg.norm(frame.wrist_pos - goal.wrist_pos)), float(objects.max(initial=0.0))
 
 
-def object_tolerances(hands: list[float], default: float, place: float | None = None) -> list[float]:
-    """Per subgoal, how close every object must be for it to count as reached [m]: ``place`` at a
-    subgoal where the hand is closed (closure ``hands`` at least ``HAND_CLOSED``) and after which it
-    opens (the next subgoal's at least ``HAND_OPENS`` lower): what it holds is about to be let go where
-    it is. ``default`` everywhere else (and everywhere without ``place``)."""
-    out = [default] * len(hands)
-    if place is not None:
-        for k in range(len(hands) - 1):
-            if hands[k] >= HAND_CLOSED and hands[k + 1] <= hands[k] - HAND_OPENS:
-                out[k] = place
-    return out
-
-
 def hand_moves(hands: list[float], start_hand: float) -> list[int]:
     """Per subgoal, what the hand does on the way to it: 1, it closes (a grasp: its closure ``hands`` is
     at least ``HAND_CLOSED`` and the hand before it, the previous subgoal's or ``start_hand`` for the
@@ -115,6 +102,15 @@ def hand_moves(hands: list[float], start_hand: float) -> list[int]:
         1 if h >= HAND_CLOSED and b <= h - HAND_OPENS else -1 if b >= HAND_CLOSED and h <= b - HAND_OPENS else 0
         for b, h in zip(before, hands, strict=True)
     ]
+
+
+def object_tolerances(hands: list[float], default: float, place: float | None = None) -> list[float]:
+    """Per subgoal, how close every object must be for it to count as reached [m]: ``place`` at a
+    subgoal after which the closed hand opens (the next one is a release, see :func:`hand_moves`): what
+    it holds is about to be let go where it is. ``default`` everywhere else (and everywhere without
+    ``place``)."""
+    after = [*hand_moves(hands, hands[0] if hands else 0.0)[1:], 0][: len(hands)]  # what the hand does next
+    return [place if place is not None and move == -1 else default for move in after]
 
 
 def reached(frame: Frame, goal: Goal, object_tolerance: float = OBJECT_REACHED) -> bool:
