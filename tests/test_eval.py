@@ -138,6 +138,21 @@ def test_the_wrist_term_reaches_every_planner_and_is_named_in_the_report(runs):
     assert "| world model, touch, wrist term x1 |" in out.with_suffix(".md").read_text()
 
 
+def spy_on_cem_spreads(monkeypatch) -> list[tuple[float, float]]:
+    """The (init_std, bound) of every CEM call the planners make from now on, in order."""
+    from vtdata.eval import planners
+
+    seen: list[tuple[float, float]] = []
+    real_cem = planners.cem
+
+    def spy(cost, dim, cfg, mean):
+        seen.append((cfg.init_std, cfg.bound))
+        return real_cem(cost, dim, cfg, mean)
+
+    monkeypatch.setattr(planners, "cem", spy)
+    return seen
+
+
 def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
     """--first-spread 2: the first subgoal's CEM calls start from twice the spread and clip, every later
     subgoal's from the config's own; a plan drawn with twice both is exactly twice the plan."""
@@ -152,14 +167,7 @@ def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
     one, two = (random.plan(obs, None, 6, seed=5, spread=f).actions for f in (1.0, 2.0))  # type: ignore[arg-type]
     torch.testing.assert_close(two, 2 * one)
     assert one.abs().max() == 1.5 and two.abs().max() == 3.0  # the clip scales too
-    seen = []  # (init_std, bound) of every CEM call, in trial order
-    real_cem = planners.cem
-
-    def spy(cost, dim, cfg, mean):
-        seen.append((cfg.init_std, cfg.bound))
-        return real_cem(cost, dim, cfg, mean)
-
-    monkeypatch.setattr(planners, "cem", spy)
+    seen = spy_on_cem_spreads(monkeypatch)
     out = runs["root"] / "first" / "copy.json"
     argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
     small = ["--trials", "1", "--attempts", "1", "--population", "8", "--iterations", "2", "--horizon", "3"]
@@ -260,14 +268,7 @@ def test_grasp_and_release_spreads_narrow_cem_where_the_hand_closes_and_opens(ru
     assert planners.hand_moves([1.0, 0.5], 0.9) == [0, -1]  # started with it closed: held, then let go
     assert planners.hand_moves([0.7, 0.85, 0.7], 0.6) == [0, 0, 0]  # 0.7 is not closed; 0.15 is no grasp, no release
     assert planners.hand_moves([], 0.0) == []
-    seen = []  # (init_std, bound) of every CEM call, in trial order
-    real_cem = planners.cem
-
-    def spy(cost, dim, cfg, mean):
-        seen.append((cfg.init_std, cfg.bound))
-        return real_cem(cost, dim, cfg, mean)
-
-    monkeypatch.setattr(planners, "cem", spy)
+    seen = spy_on_cem_spreads(monkeypatch)
     moves = []  # what the hand does on the way to each subgoal, as the trial judged it
 
     def judged(subgoal_hands, start_hand):
