@@ -309,6 +309,13 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         "place-0.005m",
         "wrist-3",
     }
+    # every planning option the study names a folder by, each changed alone: one part of its own
+    assert Study(StudyConfig(out=tmp_path), progress=False).options == ""
+    alone = {"hand_init": "goal", "hand_constant": True, "grasp_spread": 0.5, "release_spread": 0.5,
+             "wrist_angle_unit": 10.0, "phase_subgoals": True, "place_tolerance": 0.01}  # fmt: skip
+    names = [Study(StudyConfig(out=tmp_path, **{k: v}), progress=False).options for k, v in alone.items()]
+    assert names == ["-hand-goal", "-hand-constant", "-grasp-0.5", "-release-0.5", "-angle-10", "-phases",
+                     "-place-0.01m"]  # fmt: skip
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import logging
 import shutil
+from dataclasses import fields
 from pathlib import Path
 
 from teleop.env_config import EnvConfig
@@ -66,42 +67,37 @@ class Study:
         report is ``report<options>.md``, so one study folder compares protocols on the same data and
         models, and a finished evaluation is never taken for one of other settings."""
         c, parts = self.cfg, []
-        if c.hand_init != "zero":
+        defaults = {f.name: f.default for f in fields(StudyConfig)}
+
+        def changed(name: str) -> bool:
+            return getattr(c, name) != defaults[name]
+
+        if changed("hand_init"):
             parts.append(f"hand-{c.hand_init}")
-        if c.hand_constant:
+        if changed("hand_constant"):
             parts.append("constant" if parts else "hand-constant")
-        if c.subgoal_every:
+        if changed("subgoal_every"):
             parts.append(f"every-{c.subgoal_every:g}s")
-        if c.phase_subgoals:
+        if changed("phase_subgoals"):
             parts.append("phases")
-        if c.action_scale != "shared":
+        if changed("action_scale"):
             parts.append(f"scale-{c.action_scale}")
-        if c.touch_cost:
-            parts.append("touch-cost")
-        if c.mpc:
-            parts.append("mpc")
-        if c.init_std != 1.0:
-            parts.append(f"std-{c.init_std:g}")
-        if c.bound != 2.0:
-            parts.append(f"bound-{c.bound:g}")
-        if c.first_spread != 1.0:
-            parts.append(f"first-{c.first_spread:g}")
-        if c.grasp_spread != 1.0:
-            parts.append(f"grasp-{c.grasp_spread:g}")
-        if c.release_spread != 1.0:
-            parts.append(f"release-{c.release_spread:g}")
-        if c.object_tolerance != 0.02:
+        for name in ("touch_cost", "mpc"):
+            if changed(name):
+                parts.append(name.replace("_", "-"))
+        for name, label in (("init_std", "std"), ("bound", "bound"), ("first_spread", "first"),
+                            ("grasp_spread", "grasp"), ("release_spread", "release")):  # fmt: skip
+            if changed(name):
+                parts.append(f"{label}-{getattr(c, name):g}")
+        if changed("object_tolerance"):
             parts.append(f"objects-{c.object_tolerance:g}m")
-        if c.place_tolerance is not None:
+        if changed("place_tolerance"):
             parts.append(f"place-{c.place_tolerance:g}m")
-        if c.noise_beta:
-            parts.append(f"noise-{c.noise_beta:g}")
-        if c.wrist_weight:
-            parts.append(f"wrist-{c.wrist_weight:g}")
-        if c.wrist_angle_unit != 30.0:
-            parts.append(f"angle-{c.wrist_angle_unit:g}")
-        for name, paper in (("population", 36), ("iterations", 10), ("horizon", 12)):
-            if getattr(c, name) != paper:
+        for name, label in (("noise_beta", "noise"), ("wrist_weight", "wrist"), ("wrist_angle_unit", "angle")):
+            if changed(name):
+                parts.append(f"{label}-{getattr(c, name):g}")
+        for name in ("population", "iterations", "horizon"):
+            if changed(name):
                 parts.append(f"{name}-{getattr(c, name)}")
         return "".join(f"-{p}" for p in parts)
 
