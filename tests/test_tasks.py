@@ -277,6 +277,53 @@ def test_the_rack_demonstrator_holds_the_plate_from_the_evaluation_seeds():
     assert sum(_successes("rack_plate", "success", range(10000, 10020))) >= 18
 
 
+def test_a_plate_leaning_on_a_divider_stands_in_its_slot():
+    """eval-plan's oracle left plates leaning 15-16 degrees on a divider, resting on the base; the slot
+    test looked at the plate's centre, which a lean puts beside the 1 cm of play a slot leaves, so a
+    plate standing in its slot failed the predicate. The test now looks at where the plate rests."""
+    import mujoco
+
+    from teleop.tasks.base import body_axis
+
+    env = _env("rack_plate")
+    task, model, data = env.task, env.model, env.data
+    cfg = task.config
+
+    def put(lean_deg: float, slot_y: float, lift: float) -> np.ndarray:
+        """The plate's bottom at ``slot_y`` (rack frame) ``lift`` above the base, leaning to -y."""
+        env.reset(0)
+        mujoco.mj_forward(model, data)
+        rot, rack = data.xmat[task._rack].reshape(3, 3), data.xpos[task._rack].copy()
+        th = np.deg2rad(lean_deg)
+        bottom = rack + rot @ np.array([0.0, slot_y, cfg.base_height + lift])
+        tilt = rot @ np.array([[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, tilt.ravel())
+        task.set_object_pose(data, 0, bottom + cfg.plate_radius * tilt[:, 2], quat)
+        data.qvel[:] = 0
+        mujoco.mj_forward(model, data)
+        return rot
+
+    middle = cfg.slot_offsets()[1]
+    rot = put(12.0, middle + 0.004, 0.003)
+    for _ in range(round(1.5 / model.opt.timestep)):  # let it fall against the divider and settle
+        mujoco.mj_step(model, data)
+    state = task.environment_state(data)
+    lean = np.degrees(np.arcsin(abs(body_axis(state[3:7], 1)[2])))
+    centre_y = (rot.T @ (state[:3] - state[7:10]))[1] - middle
+    assert 10.0 < lean < 20.0  # it leans on the divider, within the predicate's 20 degrees
+    assert abs(centre_y) > (cfg.slot_width - cfg.plate_thickness) / 2 + 0.002  # its centre beside the slot's play
+    assert task.slot_of(data) == 1 and task.success(model, data)
+    # upright, its bottom on a divider (between two slots) or past the rack's end: in no slot
+    put(0.0, middle + cfg.pitch / 2, 0.05)
+    assert task.slot_of(data) is None and not task.success(model, data)
+    put(0.0, middle, 0.0)
+    assert task.slot_of(data) == 1
+    plate = task.environment_state(data)[:7].astype(float)
+    task.set_object_pose(data, 0, plate[:3] + rot[:, 0] * (cfg.rack_length / 2 + 0.01), plate[3:])
+    assert task.slot_of(data) is None  # along its slot, past the rack's end
+
+
 def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
     """eval-plan found planners 'succeeding' by pushing the cloth off the table (where it fell for ever)
     or to the right; the predicate asks for what the instruction says."""

@@ -143,12 +143,24 @@ class RackPlateTask(Task):
         centre = np.array([*stand, cfg.base_height + cfg.plate_radius])
         self.set_object_pose(data, 0, centre, yaw_quat(stand_yaw))
 
-    def slot_of(self, data: mujoco.MjData) -> int | None:
-        """Index of the slot the plate's centre is in (rack frame), or None."""
-        cfg = self.config
+    def plate_bottom(self, data: mujoco.MjData) -> np.ndarray:
+        """The lowest point of the plate's mid-plane rim, where it rests (world frame) [m]: straight below
+        its centre when it stands upright, ``plate_radius * sin(lean)`` beside it when it leans; its
+        centre when it lies flat."""
         state = self.environment_state(data)
+        normal = body_axis(state[3:7], 1)
+        down = np.array([0.0, 0.0, -1.0]) - normal * -normal[2]  # straight down, within the plate's plane
+        length = float(np.linalg.norm(down))
+        return state[:3] + (self.config.plate_radius * down / length if length > 1e-6 else 0.0)
+
+    def slot_of(self, data: mujoco.MjData) -> int | None:
+        """Index of the slot the plate stands in, or None: the slot whose dividers its bottom
+        (:meth:`plate_bottom`, in the rack's frame) is between. Not its centre: a plate leaning on a
+        divider (``success`` allows 20 degrees; the dividers let it lean about 17) has its centre up to
+        2 cm beside the 1 cm of play a slot leaves."""
+        cfg = self.config
         rot = data.xmat[self._rack].reshape(3, 3)
-        local = rot.T @ (state[:3] - state[7:10])
+        local = rot.T @ (self.plate_bottom(data) - self.environment_state(data)[7:10])
         if abs(local[0]) > cfg.rack_length / 2:
             return None
         free = (cfg.slot_width - cfg.plate_thickness) / 2 + 0.002
