@@ -156,8 +156,8 @@ class RackPlateTask(Task):
     def slot_of(self, data: mujoco.MjData) -> int | None:
         """Index of the slot the plate stands in, or None: the slot whose dividers its bottom
         (:meth:`plate_bottom`, in the rack's frame) is between. Not its centre: a plate leaning on a
-        divider (``success`` allows 20 degrees; the dividers let it lean about 17) has its centre up to
-        2 cm beside the 1 cm of play a slot leaves."""
+        divider (``success`` allows 20 degrees; one let fall against a divider settles at about 16) has its
+        centre up to 2 cm beside the 1 cm of play a slot leaves."""
         cfg = self.config
         rot = data.xmat[self._rack].reshape(3, 3)
         local = rot.T @ (self.plate_bottom(data) - self.environment_state(data)[7:10])
