@@ -143,11 +143,10 @@ class RackPlateTask(Task):
         centre = np.array([*stand, cfg.base_height + cfg.plate_radius])
         self.set_object_pose(data, 0, centre, yaw_quat(stand_yaw))
 
-    def plate_bottom(self, data: mujoco.MjData) -> np.ndarray:
-        """The lowest point of the plate's mid-plane rim, where it rests (world frame) [m]: straight below
-        its centre when it stands upright, ``plate_radius * sin(lean)`` beside it when it leans; its
-        centre when it lies flat."""
-        state = self.environment_state(data)
+    def plate_bottom(self, state: np.ndarray) -> np.ndarray:
+        """The lowest point of the plate's mid-plane rim, where it rests (world frame) [m], from the
+        :meth:`environment_state` ``state``: straight below its centre when it stands upright,
+        ``plate_radius * sin(lean)`` beside it when it leans; its centre when it lies flat."""
         normal = body_axis(state[3:7], 1)
         down = np.array([0.0, 0.0, -1.0]) - normal * -normal[2]  # straight down, within the plate's plane
         length = float(np.linalg.norm(down))
@@ -159,8 +158,9 @@ class RackPlateTask(Task):
         divider (``success`` allows 20 degrees; one let fall against a divider settles at about 16) has its
         centre up to 2 cm beside the 1 cm of play a slot leaves."""
         cfg = self.config
+        state = self.environment_state(data)
         rot = data.xmat[self._rack].reshape(3, 3)
-        local = rot.T @ (self.plate_bottom(data) - self.environment_state(data)[7:10])
+        local = rot.T @ (self.plate_bottom(state) - state[7:10])
         if abs(local[0]) > cfg.rack_length / 2:
             return None
         free = (cfg.slot_width - cfg.plate_thickness) / 2 + 0.002
