@@ -131,6 +131,7 @@ class SimEnv:
         add_workspace(spec, cfg.camera_pos, cfg.camera_target)
         spec.option.timestep = cfg.sim_dt
         self.task.build(spec)
+        self.task.set_contact_options(spec)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.task.bind(self.model)

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import itertools
 
+import mujoco
 import numpy as np
 import pytest
 
 from teleop import demos
 from teleop.action import Action
+from teleop.demos.milestones import demonstrate
 from teleop.env import EnvConfig, SimEnv
+from teleop.errors import InvalidConfig
 from teleop.tasks import TASKS
+from teleop.tasks.rack_plate import RackPlateConfig, RackPlateTask
 from vtdata.collect.record import run_episode
 
 MODES = [(task, mode) for task in sorted(TASKS) for mode in demos.modes(task)]
@@ -213,7 +217,6 @@ def test_phase_subgoals_end_every_phase_of_the_demonstrator_up_to_the_last_subgo
 
 def test_a_batch_rollout_ends_where_stepping_the_env_does():
     """Many candidates from one state, natively: the same final states as SimEnv.step one by one."""
-    import mujoco
 
     from teleop import demos
     from teleop.rollout import BatchRollout
@@ -281,7 +284,6 @@ def test_a_plate_leaning_on_a_divider_stands_in_its_slot():
     """eval-plan's oracle left plates leaning 15-16 degrees on a divider, resting on the base; the slot
     test looked at the plate's centre, which a lean puts beside the 1 cm of play a slot leaves, so a
     plate standing in its slot failed the predicate. The test now looks at where the plate rests."""
-    import mujoco
 
     from teleop.tasks.base import body_axis
 
@@ -324,10 +326,46 @@ def test_a_plate_leaning_on_a_divider_stands_in_its_slot():
     assert task.slot_of(data) is None  # along its slot, past the rack's end
 
 
+def _plate_drift_in_the_grip(config: RackPlateConfig, seed: int = 10016) -> float:
+    """Largest drift of the plate in the palm's frame [m] while the wrist, from the rack demonstrator's
+    carry (the plate pinched by its rim), swings 15 cm sideways at 0.3 m/s and back, three times."""
+    env = SimEnv(RackPlateTask(config), EnvConfig(render_camera=False, render_tactile=False))
+    env.restore(demonstrate(env, seed, 900).start.state)
+    task, data, palm, dt = env.task, env.data, env._palm_site, env.config.ctrl_dt
+
+    def in_palm() -> np.ndarray:
+        return data.site_xmat[palm].reshape(3, 3).T @ (data.xpos[task._plate] - data.site_xpos[palm])
+
+    start, worst = in_palm(), 0.0
+    for k in range(round(3.0 / dt)):
+        side = 1.0 if (k * dt) % 1.0 < 0.5 else -1.0
+        env.step(np.array([0.0, side * 0.3 * dt, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]))
+        worst = max(worst, float(np.linalg.norm(in_palm() - start)))
+    return worst
+
+
+def test_the_rack_plate_stays_in_its_rim_grip_while_the_wrist_swings():
+    """eval-plan's oracle lost the plate from the grip in the carry (slid 4 cm, or fell) under MuJoCo's
+    default pyramidal cones; rack_plate's elliptic cones and impratio 10 hold it."""
+    held = _plate_drift_in_the_grip(RackPlateConfig())
+    dropped = _plate_drift_in_the_grip(RackPlateConfig(friction_cone="pyramidal", impratio=1.0))
+    assert held < 0.015, f"the plate moved {100 * held:.1f} cm in the grip"
+    assert dropped > 0.05  # the control: under the defaults the same swing shakes it out
+
+
+def test_task_contact_options_are_validated_and_reach_the_model():
+    with pytest.raises(InvalidConfig, match="pyramidal, elliptic"):
+        RackPlateConfig(friction_cone="cone")
+    with pytest.raises(InvalidConfig, match="impratio"):
+        RackPlateConfig(impratio=0.5)
+    rack, push = _env("rack_plate").model, _env("push").model
+    assert rack.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and rack.opt.impratio == 10.0
+    assert push.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and push.opt.impratio == 1.0  # MuJoCo's defaults
+
+
 def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
     """eval-plan found planners 'succeeding' by pushing the cloth off the table (where it fell for ever)
     or to the right; the predicate asks for what the instruction says."""
-    import mujoco
 
     env = _env("wipe_cloth")
     env.reset(0)

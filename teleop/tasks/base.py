@@ -12,10 +12,33 @@ import numpy as np
 from teleop.config import require
 from teleop.robot import HAND_PREFIX
 
+FRICTION_CONES: dict[str, mujoco.mjtCone] = {
+    "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+    "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
+}
+
 
 @dataclass
 class TaskConfig:
-    """Settings common to every task (subclasses add their own fields)."""
+    """Settings common to every task (subclasses add their own fields, and may change these defaults).
+
+    Attributes:
+        friction_cone: MuJoCo's friction cone (``option.cone``): ``pyramidal`` (MuJoCo's default) or
+            ``elliptic``.
+        impratio: Ratio of the frictional to the normal constraints' impedance (``option.impratio``; 1 is
+            MuJoCo's default). Elliptic cones with an impratio of about 10 keep a held object from
+            creeping out of a fingertip grip, as MuJoCo's documentation advises for grasping.
+    """
+
+    friction_cone: str = "pyramidal"
+    impratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        require(
+            self.friction_cone in FRICTION_CONES,
+            f"friction_cone must be one of {', '.join(FRICTION_CONES)}, not {self.friction_cone!r}",
+        )
+        require(self.impratio >= 1.0, f"impratio must be >= 1, not {self.impratio}")
 
 
 @dataclass(frozen=True)
@@ -62,6 +85,11 @@ class Task(abc.ABC):
     @abc.abstractmethod
     def build(self, spec: mujoco.MjSpec) -> None:
         """Add the task's objects to the scene spec."""
+
+    def set_contact_options(self, spec: mujoco.MjSpec) -> None:
+        """Set the whole model's friction cone and impratio from the task's config (after :meth:`build`)."""
+        spec.option.cone = FRICTION_CONES[self.config.friction_cone]
+        spec.option.impratio = self.config.impratio
 
     def bind(self, model: mujoco.MjModel) -> None:
         """Resolve names to ids once, after compilation (free-joint objects get a qpos address)."""

@@ -48,6 +48,7 @@ class InsertLampshadeConfig(TaskConfig):
     below: float = 0.03
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(
             self.post_radius + 0.005 < self.ring_radius < self.base_radius,
             "need post_radius < ring_radius < base_radius",

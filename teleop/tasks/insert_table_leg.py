@@ -42,6 +42,7 @@ class InsertTableLegConfig(TaskConfig):
     depth: float = 0.02
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.leg_half[0] < self.hole_half < self.socket_half, "need leg_half[0] < hole_half < socket_half")
         require(0 < self.floor < self.socket_height, "need 0 < floor < socket_height [m]")
         require(0 < self.depth <= self.socket_height - self.floor, "depth must be in (0, socket_height - floor] [m]")

@@ -40,6 +40,7 @@ class PickPlacePlateConfig(TaskConfig):
     margin: float = 0.03
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.fruit_radius > 0 and self.fruit_half_height > 0, "fruit sizes must be > 0 [m]")
         require(self.plate_radius > self.margin + self.fruit_radius, "plate_radius must exceed margin + fruit_radius")
         require(self.fruit_mass > 0 and self.plate_mass > 0, "masses must be > 0 [kg]")

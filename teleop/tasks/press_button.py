@@ -36,6 +36,7 @@ class PressButtonConfig(TaskConfig):
     y_range: tuple[float, float] = (-0.10, 0.10)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(0 < self.click < self.travel, f"need 0 < click < travel, got click={self.click}, travel={self.travel}")
         require(self.stiffness > 0, "stiffness must be > 0 [N/m]")
 

@@ -34,6 +34,7 @@ class PushConfig(TaskConfig):
     upright_deg: float = 30.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.radius > 0 and self.half_height > 0 and self.mass > 0, "radius, half_height and mass must be > 0")
         require(self.x_range[0] <= self.x_range[1] and self.y_range[0] <= self.y_range[1], "ranges must be (low, high)")
 

@@ -31,6 +31,9 @@ class RackPlateConfig(TaskConfig):
         y_range: Lateral range [m].
         min_separation: Smallest initial distance between the stand and the rack [m].
         yaw_range: Largest initial yaw of the stand and the rack [rad].
+        friction_cone: ``elliptic`` here, with ``impratio`` 10 (see :class:`TaskConfig`): under MuJoCo's
+            defaults the plate, held by its rim between three fingertips, slid 4 cm in the grip or fell out
+            of it while the planner carried it (oracle seeds 10016 and 10018, traced step by step).
     """
 
     plate_radius: float = 0.07
@@ -47,8 +50,11 @@ class RackPlateConfig(TaskConfig):
     y_range: tuple[float, float] = (-0.18, 0.18)
     min_separation: float = 0.22
     yaw_range: float = 0.3
+    friction_cone: str = "elliptic"
+    impratio: float = 10.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.slots >= 1, "slots must be >= 1")
         require(self.plate_thickness < self.slot_width, "the plate must fit in a slot (plate_thickness < slot_width)")
         require(self.divider_height < 2 * self.plate_radius, "dividers must be lower than the plate")

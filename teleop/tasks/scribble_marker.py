@@ -56,6 +56,7 @@ class ScribbleMarkerConfig(TaskConfig):
     success_length: float = 0.10
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(
             self.marker_half_width * np.sqrt(2) < self.cup_radius,
             "the marker must fit in its cup (its half-diagonal < cup_radius)",

@@ -39,6 +39,7 @@ class StackCubesConfig(TaskConfig):
     tolerance: float = 0.03
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.blue_half > 0 and self.yellow_half > 0, "cube half-sizes must be > 0 [m]")
         require(self.blue_mass > 0 and self.yellow_mass > 0, "cube masses must be > 0 [kg]")
         require_placement(self.x_range, self.y_range, self.min_separation)

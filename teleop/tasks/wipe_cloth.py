@@ -38,6 +38,7 @@ class WipeClothConfig(TaskConfig):
     rest_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         require(self.mass > 0 and min(self.half_size) > 0, "mass and half_size must be > 0")
         require(0 < self.table_friction < 1, "table_friction must be in (0, 1)")
         require(self.rest_tolerance > 0, "rest_tolerance must be > 0")
