@@ -403,13 +403,17 @@ def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(ru
     # a log begun before a setting existed: its header lacks it, which stands for the setting's default
     lines = log.read_text().splitlines()
     header = json.loads(lines[0])
-    del header["header"]["cem"]["hand_constant"], header["header"]["subgoal_every"]
+    del header["header"]["cem"]["hand_constant"], header["header"]["subgoal_every"], header["header"]["contact"]
     log.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
     older = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=3), progress=False, log=log)
     assert older["per_trial"] == both["per_trial"]  # read back, not run again
     with pytest.raises(VtdataError, match="differs in: cem"):  # not the default: those trials did not run so
         constant = dataclasses.replace(cem, hand_constant=True)
         evaluate_plans(runs["vt"], PlanEvalConfig(**{**base, "cem": constant}, trials=3), progress=False, log=log)
+    header["header"]["contact"] = {"friction_cone": "elliptic", "impratio": 10.0}  # run under other physics
+    log.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    with pytest.raises(VtdataError, match="differs in: contact"):
+        evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=3), progress=False, log=log)
     restart = evaluate_plans(runs["vt"], PlanEvalConfig(**base, trials=1), progress=False, log=log, resume=False)
     assert restart["per_trial"][0]["plan_time_s"] != first["per_trial"][0]["plan_time_s"]  # run again
     with pytest.raises(VtdataError, match="needs --dataset"):  # failed before its first trial: no log left
