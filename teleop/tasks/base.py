@@ -86,6 +86,10 @@ class Task(abc.ABC):
     def build(self, spec: mujoco.MjSpec) -> None:
         """Add the task's objects to the scene spec."""
 
+    def contact_settings(self) -> dict[str, str | float]:
+        """The config's ``friction_cone`` and ``impratio`` (what a recording or trial log keeps of them)."""
+        return {"friction_cone": self.config.friction_cone, "impratio": self.config.impratio}
+
     def set_contact_options(self, spec: mujoco.MjSpec) -> None:
         """Set the whole model's friction cone and impratio from the task's config (after :meth:`build`)."""
         spec.option.cone = FRICTION_CONES[self.config.friction_cone]

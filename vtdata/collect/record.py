@@ -182,6 +182,7 @@ def recording_spec(env: SimEnv, codec: str = "h264") -> RecordingSpec:
         fingers=tuple(env.fingers),
         env=cfg,
         codec=codec,
+        contact=env.task.contact_settings(),
     )
     return RecordingSpec(info, features, {s.tip.finger: s.background for s in env.sensors})
 

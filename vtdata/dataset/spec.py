@@ -50,6 +50,9 @@ class RecordingInfo:
         codec: Video codec of the camera streams.
         tactile_window: Tactile samples per finger kept in each frame (``convert --tactile-window``).
         rig: The rig's topic mapping (``rig``).
+        contact: The task's contact settings the physics ran with (``sim``): ``friction_cone`` and
+            ``impratio`` (:class:`teleop.tasks.base.TaskConfig`); a dataset stored without them was
+            recorded under MuJoCo's defaults (:data:`CONTACT_BEFORE`).
     """
 
     task: str
@@ -61,6 +64,7 @@ class RecordingInfo:
     codec: str = "h264"
     tactile_window: int = 1
     rig: dict[str, Any] | None = None
+    contact: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -81,6 +85,8 @@ class RecordingInfo:
         values = dict(values)
         if isinstance(values.get("env"), Mapping):
             values["env"] = recorded_env(values["env"])
+        if values.get("source", "sim") == "sim" and "contact" not in values:
+            values["contact"] = dict(CONTACT_BEFORE)
         try:
             return from_dict(cls, values)
         except (InvalidConfig, TypeError) as exc:
@@ -94,6 +100,8 @@ class RecordingInfo:
 # Simulation settings added after datasets had been recorded without them, with the value those
 # datasets were made with (a missing setting must not read as today's default).
 RECORDED_BEFORE: dict[str, Any] = {"hand_visual": "mesh"}
+# The contact settings of every task before tasks had them (MuJoCo's defaults).
+CONTACT_BEFORE: dict[str, Any] = {"friction_cone": "pyramidal", "impratio": 1.0}
 
 
 def recorded_env(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from teleop.env import SimEnv
 from teleop.tasks import load
 from vtdata.dataset.reader import VtDataset
+from vtdata.dataset.spec import CONTACT_BEFORE
 from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
 from vtdata.eval.plan import PlanEvalConfig, dataset_goals, make_planner, oracle_encoder, planning_episode, run_trial
@@ -31,16 +32,6 @@ from vtdata.eval.trial_log import TrialLog, defaults, identity
 from vtwm.cem import ActionScale
 
 logger = logging.getLogger(__name__)
-
-
-# what the trial logs written before tasks had contact settings were run with: MuJoCo's defaults
-_CONTACT_BEFORE = {"friction_cone": "pyramidal", "impratio": 1.0}
-
-
-def _contact(task: str) -> dict[str, Any]:
-    """The task's contact settings: they change its physics, so every trial's row."""
-    config = load(task).config
-    return {"friction_cone": config.friction_cone, "impratio": config.impratio}
 
 
 def evaluate_plans(
@@ -63,8 +54,11 @@ def evaluate_plans(
 
     spec = str(checkpoint)
     t0 = time.perf_counter()
-    ident = identity(spec, {**dataclasses.asdict(cfg), "dataset": dataset, "contact": _contact(cfg.task)})
-    trials = TrialLog(log, ident, resume, {**defaults(cfg), "contact": _CONTACT_BEFORE})
+    # the task's contact settings change its physics, so every row; a log begun before them ran MuJoCo's defaults
+    ident = identity(
+        spec, {**dataclasses.asdict(cfg), "dataset": dataset, "contact": load(cfg.task).contact_settings()}
+    )
+    trials = TrialLog(log, ident, resume, {**defaults(cfg), "contact": CONTACT_BEFORE})
     todo = [k for k in range(cfg.trials) if k not in trials.rows]
     if todo and cfg.workers > 1 and len(todo) > 1:
         if trace is not None:
