@@ -345,12 +345,15 @@ def _plate_drift_in_the_grip(config: RackPlateConfig, seed: int = 10016) -> floa
 
 
 def test_the_rack_plate_stays_in_its_rim_grip_while_the_wrist_swings():
-    """eval-plan's oracle lost the plate from the grip in the carry (slid 4 cm, or fell) under MuJoCo's
-    default pyramidal cones; rack_plate's elliptic cones and impratio 10 hold it."""
+    """eval-plan's oracle lost the plate from the grip in the carry (slid 4 cm, or fell) under the pyramidal
+    cones every task had; rack_plate's elliptic cones hold it about four times as firmly (measured: 0.3 cm
+    against 1.2 cm on this seed; under MuJoCo's own impratio of 1 it falls out)."""
     held = _plate_drift_in_the_grip(RackPlateConfig())
+    crept = _plate_drift_in_the_grip(RackPlateConfig(friction_cone="pyramidal"))
     dropped = _plate_drift_in_the_grip(RackPlateConfig(friction_cone="pyramidal", impratio=1.0))
-    assert held < 0.015, f"the plate moved {100 * held:.1f} cm in the grip"
-    assert dropped > 0.05  # the control: under the defaults the same swing shakes it out
+    assert held < 0.006, f"the plate moved {100 * held:.1f} cm in the grip"
+    assert crept > 2 * held  # the control: the same swing under the cones every other task keeps
+    assert dropped > 0.05
 
 
 def test_task_contact_options_are_validated_and_reach_the_model():
@@ -360,7 +363,7 @@ def test_task_contact_options_are_validated_and_reach_the_model():
         RackPlateConfig(impratio=0.5)
     rack, push = _env("rack_plate").model, _env("push").model
     assert rack.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and rack.opt.impratio == 10.0
-    assert push.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and push.opt.impratio == 1.0  # MuJoCo's defaults
+    assert push.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and push.opt.impratio == 10.0  # the Menagerie Panda's
 
 
 def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():

@@ -93,7 +93,7 @@ def test_a_dataset_recorded_before_the_setting_reads_back_as_the_mesh_it_showed(
     assert RecordingInfo.from_dict(info).env.hand_visual == "mesh"
 
 
-def test_a_recording_keeps_its_tasks_contact_settings_and_one_from_before_them_had_mujocos_defaults():
+def test_a_recording_keeps_its_tasks_contact_settings_and_one_from_before_them_had_the_panda_models():
     from vtdata.collect.record import recording_spec
     from vtdata.dataset.spec import RecordingInfo
 
@@ -103,11 +103,8 @@ def test_a_recording_keeps_its_tasks_contact_settings_and_one_from_before_them_h
     assert RecordingInfo.from_dict(stored) == rack
     del stored["contact"]  # as datasets recorded before 2026-12-24 store it
     before = RecordingInfo.from_dict(stored)
-    assert before.contact == {"friction_cone": "pyramidal", "impratio": 1.0}
-    assert rack.differences(before) == [
-        "contact.friction_cone: 'elliptic' -> 'pyramidal'",
-        "contact.impratio: 10.0 -> 1.0",
-    ]
+    assert before.contact == {"friction_cone": "pyramidal", "impratio": 10.0}
+    assert rack.differences(before) == ["contact.friction_cone: 'elliptic' -> 'pyramidal'"]
 
 
 def test_a_demonstration_runs_bit_for_bit_the_same_with_either_hand_and_touches_the_same():

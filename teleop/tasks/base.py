@@ -23,15 +23,15 @@ class TaskConfig:
     """Settings common to every task (subclasses add their own fields, and may change these defaults).
 
     Attributes:
-        friction_cone: MuJoCo's friction cone (``option.cone``): ``pyramidal`` (MuJoCo's default) or
-            ``elliptic``.
-        impratio: Ratio of the frictional to the normal constraints' impedance (``option.impratio``; 1 is
-            MuJoCo's default). Elliptic cones with an impratio of about 10 keep a held object from
-            creeping out of a fingertip grip, as MuJoCo's documentation advises for grasping.
+        friction_cone: MuJoCo's friction cone (``option.cone``): ``pyramidal`` (MuJoCo's default, and
+            what the Menagerie Panda the robot is built on keeps) or ``elliptic``.
+        impratio: Ratio of the frictional to the normal constraints' impedance (``option.impratio``); 10,
+            as the Menagerie Panda sets it (MuJoCo's own default is 1). With elliptic cones it keeps a held
+            object from creeping in a fingertip grip, as MuJoCo's documentation advises for grasping.
     """
 
     friction_cone: str = "pyramidal"
-    impratio: float = 1.0
+    impratio: float = 10.0
 
     def __post_init__(self) -> None:
         require(

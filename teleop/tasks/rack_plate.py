@@ -31,8 +31,8 @@ class RackPlateConfig(TaskConfig):
         y_range: Lateral range [m].
         min_separation: Smallest initial distance between the stand and the rack [m].
         yaw_range: Largest initial yaw of the stand and the rack [rad].
-        friction_cone: ``elliptic`` here, with ``impratio`` 10 (see :class:`TaskConfig`): under MuJoCo's
-            defaults the plate, held by its rim between three fingertips, slid 4 cm in the grip or fell out
+        friction_cone: ``elliptic`` here (see :class:`TaskConfig`): under the pyramidal cones of every
+            other task the plate, held by its rim between three fingertips, slid 4 cm in the grip or fell out
             of it while the planner carried it (oracle seeds 10016 and 10018, traced step by step).
     """
 
@@ -51,7 +51,6 @@ class RackPlateConfig(TaskConfig):
     min_separation: float = 0.22
     yaw_range: float = 0.3
     friction_cone: str = "elliptic"
-    impratio: float = 10.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -52,7 +52,7 @@ class RecordingInfo:
         rig: The rig's topic mapping (``rig``).
         contact: The task's contact settings the physics ran with (``sim``): ``friction_cone`` and
             ``impratio`` (:class:`teleop.tasks.base.TaskConfig`); a dataset stored without them was
-            recorded under MuJoCo's defaults (:data:`CONTACT_BEFORE`).
+            recorded under the Menagerie Panda's (:data:`CONTACT_BEFORE`).
     """
 
     task: str
@@ -100,8 +100,8 @@ class RecordingInfo:
 # Simulation settings added after datasets had been recorded without them, with the value those
 # datasets were made with (a missing setting must not read as today's default).
 RECORDED_BEFORE: dict[str, Any] = {"hand_visual": "mesh"}
-# The contact settings of every task before tasks had them (MuJoCo's defaults).
-CONTACT_BEFORE: dict[str, Any] = {"friction_cone": "pyramidal", "impratio": 1.0}
+# The contact settings of every task before tasks had them: the Menagerie Panda's (pyramidal cones, impratio 10).
+CONTACT_BEFORE: dict[str, Any] = {"friction_cone": "pyramidal", "impratio": 10.0}
 
 
 def recorded_env(values: Mapping[str, Any]) -> dict[str, Any]:

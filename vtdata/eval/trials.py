@@ -54,7 +54,7 @@ def evaluate_plans(
 
     spec = str(checkpoint)
     t0 = time.perf_counter()
-    # the task's contact settings change its physics, so every row; a log begun before them ran MuJoCo's defaults
+    # the task's contact settings change its physics, so every row; a log begun before them ran CONTACT_BEFORE
     ident = identity(
         spec, {**dataclasses.asdict(cfg), "dataset": dataset, "contact": load(cfg.task).contact_settings()}
     )
