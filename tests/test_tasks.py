@@ -217,7 +217,6 @@ def test_phase_subgoals_end_every_phase_of_the_demonstrator_up_to_the_last_subgo
 
 def test_a_batch_rollout_ends_where_stepping_the_env_does():
     """Many candidates from one state, natively: the same final states as SimEnv.step one by one."""
-
     from teleop import demos
     from teleop.rollout import BatchRollout
 
@@ -284,7 +283,6 @@ def test_a_plate_leaning_on_a_divider_stands_in_its_slot():
     """eval-plan's oracle left plates leaning 15-16 degrees on a divider, resting on the base; the slot
     test looked at the plate's centre, which a lean puts beside the 1 cm of play a slot leaves, so a
     plate standing in its slot failed the predicate. The test now looks at where the plate rests."""
-
     from teleop.tasks.base import body_axis
 
     env = _env("rack_plate")
@@ -369,7 +367,6 @@ def test_task_contact_options_are_validated_and_reach_the_model():
 def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
     """eval-plan found planners 'succeeding' by pushing the cloth off the table (where it fell for ever)
     or to the right; the predicate asks for what the instruction says."""
-
     env = _env("wipe_cloth")
     env.reset(0)
     task, model, data = env.task, env.model, env.data
