@@ -114,3 +114,23 @@ def test_bad_replays_are_named(pushed, tmp_path):
         ReplayConfig(dataset=pushed, out=tmp_path / "x", camera_hw=(64,))
     with pytest.raises(VtdataError, match="is the replayed dataset itself"):
         ReplayConfig(dataset=pushed, out=pushed)
+
+
+def test_an_episode_replays_under_the_contact_settings_it_was_recorded_with(tmp_path, monkeypatch):
+    """A rack_plate episode recorded under pyramidal cones (before the task's default became elliptic)
+    replays exactly: the replay takes the cones from the recording, not from today's task."""
+    from teleop.tasks.rack_plate import RackPlateConfig, RackPlateTask
+
+    out = tmp_path / "rack"
+    with monkeypatch.context() as patch:  # the task as it was before 2026-12-24
+        patch.setattr(
+            RackPlateTask, "default_config", classmethod(lambda cls: RackPlateConfig(friction_cone="pyramidal"))
+        )
+        record(
+            RecordConfig(task="rack_plate", episodes=1, out=out, max_seconds=8.0, failure_rate=0.0),
+            SMALL,
+            progress=False,
+        )
+    assert VtDataset(out).recording.contact == {"friction_cone": "pyramidal", "impratio": 10.0}
+    report = replay(ReplayConfig(dataset=out), progress=False)
+    assert report.reproduced and max(report.max_error.values()) <= 1e-6

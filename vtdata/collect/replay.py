@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from teleop.action import Action
     from teleop.env import Frame
     from teleop.env_config import EnvConfig
+    from teleop.tasks import Task
 
 logger = logging.getLogger(__name__)
 
@@ -121,6 +122,17 @@ class ReplayReport:
         return self.first_divergence is None and self.recorded_success == self.replayed_success
 
 
+def recorded_task(ds: VtDataset) -> Task:
+    """The dataset's task with the contact settings it was recorded under (a task's default may have
+    changed since: rack_plate's cones did on 2026-12-24)."""
+    from teleop.tasks import load
+
+    task = load(ds.task)
+    if ds.recording.contact is not None:
+        task.config = dataclasses.replace(task.config, **ds.recording.contact)
+    return task
+
+
 def replay(config: ReplayConfig, progress: bool = True) -> ReplayReport:
     """Replay ``config.episode`` of ``config.dataset`` and compare it with the recording."""
     from teleop.env import SimEnv
@@ -139,7 +151,7 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplayReport:
     actions = np.stack(list(columns[schema.ACTION_KEY])).astype(np.float32)  # (T, 8) as stored
     recorded = {key: np.stack(list(columns[key])).reshape(len(actions), -1).astype(np.float64) for key in COMPARED}
     phases = [str(p) for p in columns[schema.PHASE_KEY]] if schema.PHASE_KEY in columns else None
-    env = SimEnv(record.task, env_cfg)
+    env = SimEnv(recorded_task(ds), env_cfg)
     recorder = None
     errors = dict.fromkeys(COMPARED, 0.0)
     first: list[int] = []  # the first frame that differs, once found
