@@ -72,6 +72,7 @@ def test_delete_episodes_keeps_records_task_and_success_and_resume_appends_new_s
     summary = _info(out, capsys)
     kept = [before[0], before[2], before[3]]
     assert summary["episodes"] == 3 and summary["task"] == "push"
+    assert summary["contact"] == {"friction_cone": "pyramidal", "impratio": 10.0}  # kept through LeRobot's edit
     assert summary["modes"] == {m: sum(r.mode == m for r in kept) for m in {r.mode for r in kept}}
     assert summary["success_rate"] == pytest.approx(np.mean([r.success for r in kept]))
     assert [(r.seed, r.mode) for r in VtDataset(out).episodes()] == [(r.seed, r.mode) for r in kept]

@@ -33,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
         f"task: {summary['task']}"
     )
     print(f"instruction: {summary['instruction']}")
+    if summary["contact"] is not None:
+        print("contact: " + ", ".join(f"{k} {v}" for k, v in summary["contact"].items()))
     rate = summary["success_rate"]
     print(f"success rate: {'n/a' if rate is None else f'{100 * rate:.0f} %'}")
     for mode, count in sorted(summary["modes"].items()):

@@ -43,6 +43,7 @@ def summarize(root: Path) -> dict[str, Any]:
         "tasks": sorted({e.task for e in episodes}),
         "instruction": ds.instruction,
         "source": ds.recording.source,
+        "contact": ds.recording.contact,
         "success_rate": (sum(e.success for e in episodes) / len(episodes)) if episodes else None,
         "modes": dict(modes),
         "successes_per_mode": {m: sum(e.success for e in episodes if e.mode == m) for m in modes},
