@@ -22,7 +22,7 @@ from teleop.config import from_dict
 from teleop.env_config import EnvConfig
 from teleop.errors import InvalidConfig
 from vtdata.dataset import schema
-from vtdata.dataset.spec import CONTACT_BEFORE, RecordingInfo, RecordingSpec, decode_png, recorded_env
+from vtdata.dataset.spec import RecordingInfo, RecordingSpec, decode_png, recorded_env
 from vtdata.errors import SchemaMismatch, VtdataError
 
 logger = logging.getLogger(__name__)
@@ -69,7 +69,6 @@ def legacy_recording(
         tactile_window=1
         + max((lag for k in features if (p := schema.parse_tactile_key(k)) for lag in [p[1]]), default=0),
         rig=info.get("mapping"),
-        contact=dict(CONTACT_BEFORE) if str(info.get("source", "sim")) == "sim" else None,  # from before them
     )
     backgrounds = {f: decode_png(sidecar[background_name(f)]) for f in fingers if background_name(f) in sidecar}
     return recording, backgrounds

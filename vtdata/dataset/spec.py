@@ -51,8 +51,8 @@ class RecordingInfo:
         tactile_window: Tactile samples per finger kept in each frame (``convert --tactile-window``).
         rig: The rig's topic mapping (``rig``).
         contact: The task's contact settings the physics ran with (``sim``): ``friction_cone`` and
-            ``impratio`` (:class:`teleop.tasks.base.TaskConfig`); a dataset stored without them was
-            recorded under the Menagerie Panda's (:data:`CONTACT_BEFORE`).
+            ``impratio`` (:class:`teleop.tasks.base.TaskConfig`); a simulated recording without them (one
+            stored before they were kept) was recorded under the Menagerie Panda's (:data:`CONTACT_BEFORE`).
     """
 
     task: str
@@ -73,6 +73,8 @@ class RecordingInfo:
             raise SchemaMismatch("a simulated recording needs its EnvConfig (env)")
         if self.tactile_window < 1:
             raise SchemaMismatch(f"tactile_window must be >= 1, got {self.tactile_window}")
+        if self.source == "sim" and self.contact is None:  # stored before recordings kept them
+            object.__setattr__(self, "contact", dict(CONTACT_BEFORE))
 
     def to_dict(self) -> dict[str, Any]:
         out = to_dict(self)
@@ -85,8 +87,6 @@ class RecordingInfo:
         values = dict(values)
         if isinstance(values.get("env"), Mapping):
             values["env"] = recorded_env(values["env"])
-        if values.get("source", "sim") == "sim" and "contact" not in values:
-            values["contact"] = dict(CONTACT_BEFORE)
         try:
             return from_dict(cls, values)
         except (InvalidConfig, TypeError) as exc:
