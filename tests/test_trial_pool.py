@@ -67,6 +67,7 @@ def test_stopping_a_trial_pool_ends_its_running_workers():
     import multiprocessing as mp
     import time
     from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing.connection import wait
 
     from vtdata.eval.trials import stop_pool
 
@@ -78,5 +79,6 @@ def test_stopping_a_trial_pool_ends_its_running_workers():
     t0 = time.monotonic()
     stop_pool(pool)
     assert time.monotonic() - t0 < 10
-    assert not any(p.is_alive() for p in workers)
+    # Ended: each sentinel is readable (is_alive() races the pool's manager thread, which reaps too).
+    assert len(wait([p.sentinel for p in workers], 0)) == len(workers)
     assert not any(f.done() and not f.cancelled() and f.exception() is None for f in futures)  # none finished

@@ -165,12 +165,28 @@ def stop_pool(pool: Any) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in workers:
         proc.terminate()
-    for proc in workers:
-        proc.join(5.0)
-    for proc in workers:  # one that outlived SIGTERM (caught mid-start-up, say) gets SIGKILL
-        if proc.is_alive():
-            proc.kill()
-            proc.join(5.0)
+    left = _wait_ended(workers, 5.0)
+    for proc in left:  # one that outlived SIGTERM (caught mid-start-up, say) gets SIGKILL
+        proc.kill()
+    _wait_ended(left, 5.0)
+
+
+def _wait_ended(procs: list[Any], timeout_s: float) -> list[Any]:
+    """Wait up to ``timeout_s`` [s] for ``procs`` to exit; those still running.
+
+    A process has ended once its sentinel is readable. Its ``is_alive()`` is not to be trusted here:
+    the pool's own manager thread reaps its workers too, and a ``waitpid`` that loses that race
+    reads as "still running" until the winner records the exit code."""
+    from multiprocessing.connection import wait
+
+    deadline = time.monotonic() + timeout_s
+    left = [p for p in procs if p.exitcode is None]
+    while left:
+        ready = wait([p.sentinel for p in left], max(0.0, deadline - time.monotonic()))
+        left = [p for p in left if p.sentinel not in ready and p.exitcode is None]
+        if time.monotonic() >= deadline:
+            break
+    return left
 
 
 def _worker_init(parent: int) -> None:
