@@ -445,7 +445,13 @@ def test_the_study_report_counts_the_trials_of_an_unfinished_evaluation(runs, tm
     vt = report["models"]["vt"]
     assert [r["seed"] for r in vt["per_trial"]] == [10000, 10001] and vt["successes"] == full["successes"]
     assert report["paired"] == {}  # 1 trial against 2: no pairing over seeds that differ
-    assert f"| {full['successes']}/2 |" in plan_markdown(report)
+    md = plan_markdown(report)
+    assert f"| {full['successes']}/2 |" in md
+    rows = {line.split(" | ")[1]: line for line in md.splitlines() if line.startswith("| push |")}
+    assert rows["vt"].endswith("| - |")  # still running: no run's workers and wall yet
+    assert rows["copy-last"].endswith(
+        f"| {full['workers']}, {full['wall_s']:.0f} |"
+    )  # those of the run that finished it
     (folder / "vt.json").write_text(json.dumps(full))  # finished: its report, not its log, counts
     assert _plans(study, ["push"])[1] == []
 

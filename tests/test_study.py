@@ -26,6 +26,8 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
                     "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
         assert section in report
+    settings = next(line for line in report.splitlines() if line.startswith("Settings: "))
+    assert "episodes=2" in settings and not any(f"{k}=" in settings for k in ("planners", "workers", "threads"))
     ranking = json.loads((out / "reports" / "ranking.json").read_text())
     assert len(ranking["press_button"]["candidates"]["per_seed"]) == 1  # the oracle's candidates ranked, seed 10000
     assert len(ranking["press_button"]["near_goal"]["per_seed"]) == 1  # and those around the subgoal
@@ -216,7 +218,7 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
 
     def long_stage() -> bool:
         time.sleep(0.3)
-        seen.update(json.loads(study.timings_path.read_text()))  # while it runs
+        seen.update(study.times.read())  # while it runs
         raise KeyboardInterrupt
 
     monkeypatch.setattr(study, "stage_record", long_stage, raising=False)
@@ -224,11 +226,11 @@ def test_a_running_stage_counts_its_time_before_it_ends(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         study.run(("record",))
     assert 0.1 < seen["record"] <= 0.3
-    first = json.loads(study.timings_path.read_text())["record"]
+    first = study.times.read()["record"]
     assert first >= 0.3  # the interrupted stage's whole time
     with pytest.raises(KeyboardInterrupt):
         study.run(("encoders", "record"))
-    timings = json.loads(study.timings_path.read_text())
+    timings = study.times.read()
     assert timings["record"] >= first + 0.3  # resumed: added
     assert "encoders" not in timings  # skipped: nothing counted
     # a run of other planning options in the same folder keeps its own planning times, and shares the rest

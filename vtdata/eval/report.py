@@ -149,11 +149,12 @@ def plan_markdown(report: dict) -> str:
             f"{r['demo_successes']}/{len(r['per_trial'])}" if "demo_successes" in r else "",
             f"{r['plan_time_per_plan_s']:.2f}",
             f"{r['plan_time_s']:.2f}",
+            f"{r['workers']}, {r['wall_s']:.0f}" if r.get("wall_s", float("nan")) == r.get("wall_s") else "-",
         ]
         for task, one in per_task.items()
         for name, r in one["models"].items()
     ]
-    header = ["task", "model", "planner", "successes", "success rate [95% CI]", "subgoals reached", "demonstrator", "s / plan", "plan s / trial"]  # fmt: skip
+    header = ["task", "model", "planner", "successes", "success rate [95% CI]", "subgoals reached", "demonstrator", "s / plan", "plan s / trial", "workers, wall of its last run [s]"]  # fmt: skip
     title = ", ".join(per_task)
     first = next(iter(next(iter(per_task.values()))["models"].values()))
     mode = f"{'MPC' if report['mpc'] else 'open loop'}, protocol {first.get('protocol', 'final')}"

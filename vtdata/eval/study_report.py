@@ -194,6 +194,9 @@ def options_comparison(reports: Path) -> tuple[str, list[dict]]:
     return markdown_table(header, table), rows
 
 
+RUN_ONLY = ("planners", "workers", "threads")  # settings of one run, not of the study (nor of its results)
+
+
 def write_study_report(study: Study) -> Path:
     """``reports/report.md`` (and ``report.json``, ``plan.png``) from whatever the stages have written;
     ``report-<options>.md`` and so on under planning options other than the paper's (see ``Study.plans``)."""
@@ -213,7 +216,9 @@ def write_study_report(study: Study) -> Path:
         + ", ".join(f"{k} {v:.0f}" for k, v in timings.items())
         + f" (total {sum(timings.values()) / 3600:.1f} h).",
         "",
-        "Settings: " + ", ".join(f"{k}={v}" for k, v in vars(cfg).items() if k != "out") + ".",
+        "Settings: " + ", ".join(f"{k}={v}" for k, v in vars(cfg).items() if k not in ("out", *RUN_ONLY)) + ". "
+        "Which planners ran with how many workers is each planning table's own (the command above is the "
+        "report's; the planning runs may have split the planners over several commands).",
         "",
         "## Data",
         _data_table(study),
