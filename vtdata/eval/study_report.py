@@ -212,7 +212,7 @@ def write_study_report(study: Study) -> Path:
         "# The CPU-scale planning study",
         "",
         f"Command: `{command}`; machine: {os.cpu_count()} cores ({cpu}), "
-        f"{platform.system()}; wall time per stage [s], summed over the runs that resumed it: "
+        f"{platform.system()}; wall time per stage [s], over the runs that resumed it (runs at once counted once): "
         + ", ".join(f"{k} {v:.0f}" for k, v in timings.items())
         + f" (total {sum(timings.values()) / 3600:.1f} h).",
         "",
