@@ -21,7 +21,8 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48",
     ]  # fmt: skip
     assert cli_main(argv) == 0
-    sizes = "-population-6-iterations-1-horizon-2"  # CEM's sizes, not the paper's, name the planning results
+    # CEM's sizes and the held-out training's steps, not the paper's, name the planning results
+    sizes = "-population-6-iterations-1-horizon-2-continue-3"
     report = (out / "reports" / f"report{sizes}.md").read_text()
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
                     "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
@@ -51,6 +52,17 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     # a second run finds everything done: only the report is rewritten
     assert cli_main(argv) == 0
     assert json.loads((out / "stages.json").read_text())["record"] == stages["record"]
+    # training continued longer on the held-out task: its own runs and results, the default's kept
+    before = (out / "runs" / "vt+push-continue-3" / "ckpt.pt").read_bytes()
+    longer = [*argv, "--continue-steps", "5", "--planners", "vt", "copy-last", "--stages", "held_out", "report"]
+    assert cli_main(longer) == 0
+    from vtwm.checkpoint import load_checkpoint
+
+    assert load_checkpoint(out / "runs" / "vt+push-continue-5" / "ckpt.pt")["step"] == 5
+    assert (out / "runs" / "vt+push-continue-3" / "ckpt.pt").read_bytes() == before
+    longer_plans = out / "reports" / "plan-population-6-iterations-1-horizon-2-continue-5" / "push"
+    assert sorted(p.name for p in longer_plans.iterdir()) == ["copy-last.json", "vt.json"]
+    assert "vt+push-continue-5" in json.loads((longer_plans / "vt.json").read_text())["checkpoint"]
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
@@ -266,6 +278,11 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(tmp_path / "plan-hand-constant") == {"hand-constant"}
     assert option_parts(tmp_path / "plan-scale-task-noise-2-wrist-0.5") == {"scale-task", "noise-2", "wrist-0.5"}
     assert option_parts(tmp_path / "plan-std-0.5-first-2-wrist-3") == {"std-0.5", "first-2", "wrist-3"}
+    from vtdata.eval.study import Study as _Study
+    from vtdata.eval.study_config import StudyConfig as _Config
+
+    assert option_parts(_Study(_Config(out=tmp_path, release_spread=0.5, continue_steps=2000)).plans) == {
+        "release-0.5", "continue-2000"}  # fmt: skip
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 

@@ -30,6 +30,7 @@ from vtdata.eval.study_config import OPTION_STAGES, STAGES, StudyConfig
 
 logger = logging.getLogger(__name__)
 
+CONTINUE_STEPS = StudyConfig.continue_steps  # the default's held-out runs keep their plain names
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 FEELING = ("oracle", "vt")  # the planners that can score touch (--touch-cost)
@@ -99,6 +100,8 @@ class Study:
         for name in ("population", "iterations", "horizon"):
             if changed(name):
                 parts.append(f"{name}-{getattr(c, name)}")
+        if changed("continue_steps"):  # the held-out models it plans with are other models
+            parts.append(f"continue-{c.continue_steps}")
         return "".join(f"-{p}" for p in parts)
 
     @property
@@ -274,12 +277,13 @@ class Study:
         did = self._encode(self.data(task)) or did
         roots = [self.data(t) for t in [*self.cfg.tasks, task]]
         steps = self.cfg.continue_steps
+        suffix = f"+{task}" + (f"-continue-{steps}" if steps != CONTINUE_STEPS else "")  # runs/vt+rack_plate
         for name in ("vt", "v"):
             if name in self.cfg.planners:
                 base = self.run_dir(name) / "ckpt.pt"
-                did = self._train(f"{name}+{task}", roots, name == "vt", steps, init_from=base) or did
+                did = self._train(f"{name}{suffix}", roots, name == "vt", steps, init_from=base) or did
         for planner in sorted(self.cfg.planners, key=COST_ORDER.index):
-            did = self._plan(task, planner, f"+{task}") or did
+            did = self._plan(task, planner, suffix) or did
         return did
 
     def stage_report(self) -> bool:

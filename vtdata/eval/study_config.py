@@ -44,7 +44,8 @@ class StudyConfig:
         ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
             first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
         wm_steps: Optimizer steps of each world model.
-        continue_steps: Further steps when training continues with the held-out task's demonstrations.
+        continue_steps: Further steps when training continues with the held-out task's demonstrations
+            (another number than the default names its own held-out runs and results: ``continue-N``).
         batch_size: World-model windows per step.
         val_fraction: Share of episodes held out for validation.
         trials: Planning trials per task (seeded apart from the recordings).
@@ -183,7 +184,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|continue)-[0-9]+(?=-|$)"
     r"|(?:objects|place)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
