@@ -179,11 +179,17 @@ def _wait_ended(procs: list[Any], timeout_s: float) -> list[Any]:
     reads as "still running" until the winner records the exit code."""
     from multiprocessing.connection import wait
 
+    def running(p: Any) -> bool:
+        try:
+            return p.exitcode is None  # (raises on a closed process)
+        except ValueError:  # closed, which only a finished process can be
+            return False
+
     deadline = time.monotonic() + timeout_s
-    left = [p for p in procs if p.exitcode is None]
+    left = [p for p in procs if running(p)]
     while left:
         ready = wait([p.sentinel for p in left], max(0.0, deadline - time.monotonic()))
-        left = [p for p in left if p.sentinel not in ready and p.exitcode is None]
+        left = [p for p in left if p.sentinel not in ready and running(p)]
         if time.monotonic() >= deadline:
             break
     return left
