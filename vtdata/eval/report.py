@@ -149,7 +149,7 @@ def plan_markdown(report: dict) -> str:
             f"{r['demo_successes']}/{len(r['per_trial'])}" if "demo_successes" in r else "",
             f"{r['plan_time_per_plan_s']:.2f}",
             f"{r['plan_time_s']:.2f}",
-            f"{r['workers']}, {r['wall_s']:.0f}" if r.get("wall_s", float("nan")) == r.get("wall_s") else "-",
+            f"{r['workers']}, {r['wall_s']:.0f}" if math.isfinite(r.get("wall_s", math.nan)) else "-",
         ]
         for task, one in per_task.items()
         for name, r in one["models"].items()

@@ -30,7 +30,6 @@ from vtdata.eval.study_config import OPTION_STAGES, STAGES, StudyConfig
 
 logger = logging.getLogger(__name__)
 
-CONTINUE_STEPS = StudyConfig.continue_steps  # the default's held-out runs keep their plain names
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 FEELING = ("oracle", "vt")  # the planners that can score touch (--touch-cost)
@@ -100,9 +99,14 @@ class Study:
         for name in ("population", "iterations", "horizon"):
             if changed(name):
                 parts.append(f"{name}-{getattr(c, name)}")
-        if changed("continue_steps"):  # the held-out models it plans with are other models
-            parts.append(f"continue-{c.continue_steps}")
-        return "".join(f"-{p}" for p in parts)
+        return "".join(f"-{p}" for p in parts) + self.continued
+
+    @property
+    def continued(self) -> str:
+        """``-continue-N`` when the held-out training runs other steps than the default's (its runs and the
+        results of planning with them are other ones), else ""."""
+        steps = self.cfg.continue_steps
+        return f"-continue-{steps}" if steps != StudyConfig.continue_steps else ""
 
     @property
     def plans(self) -> Path:
@@ -277,7 +281,7 @@ class Study:
         did = self._encode(self.data(task)) or did
         roots = [self.data(t) for t in [*self.cfg.tasks, task]]
         steps = self.cfg.continue_steps
-        suffix = f"+{task}" + (f"-continue-{steps}" if steps != CONTINUE_STEPS else "")  # runs/vt+rack_plate
+        suffix = f"+{task}{self.continued}"  # runs/vt+rack_plate
         for name in ("vt", "v"):
             if name in self.cfg.planners:
                 base = self.run_dir(name) / "ckpt.pt"
