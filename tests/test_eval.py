@@ -158,7 +158,7 @@ def test_first_spread_widens_cem_for_the_first_subgoal_alone(runs, monkeypatch):
     subgoal's from the config's own; a plan drawn with twice both is exactly twice the plan."""
     from vtdata.errors import VtdataError
     from vtdata.eval import planners
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
     from vtwm.cem import ActionScale, CEMConfig
 
     scale = ActionScale(np.full(3, 0.02, np.float32), np.full(3, 0.1, np.float32))
@@ -186,7 +186,7 @@ def test_phase_subgoals_plan_through_every_phase_end_of_the_demonstrator(runs):
     """--phase-subgoals: a trial plans through a subgoal at each phase end of the demonstrator, the
     protocol's own among them in their order; refused where the goals do not come from the demonstrator."""
     from vtdata.errors import VtdataError
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
 
     argv = ["eval-plan", "--task", "push", "--checkpoint", "copy-last", "--dataset", str(runs["data"])]
     small = ["--trials", "1", "--attempts", "1", "--population", "6", "--iterations", "1", "--horizon", "2"]
@@ -210,7 +210,7 @@ def test_object_tolerance_decides_when_a_subgoal_is_reached(runs, monkeypatch):
 
     from vtdata.errors import VtdataError
     from vtdata.eval import plan, planners
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
 
     objects = np.array([[0.4, 0.0, 0.1], [0.5, 0.1, 0.1]])
     goal = planners.Goal(torch.zeros(1, 2), np.zeros(3), objects)
@@ -242,7 +242,7 @@ def test_place_tolerance_holds_only_the_subgoals_after_which_the_closed_hand_ope
     placement and gets the place tolerance; closing, holding, a hand already half open and the last
     subgoal keep the object tolerance."""
     from vtdata.errors import VtdataError
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
     from vtdata.eval.planners import object_tolerances
 
     hands = [0.0, 1.0, 1.0, 0.6, 0.0, 1.0, 0.9, 1.0]  # open, grasp, hold, let go, open, grasp, ..., last
@@ -261,7 +261,7 @@ def test_grasp_and_release_spreads_narrow_cem_where_the_hand_closes_and_opens(ru
     from vtdata.errors import VtdataError
     from vtdata.eval import plan as plan_module
     from vtdata.eval import planners
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
 
     assert planners.hand_moves([0.0, 1.0, 1.0, 0.0, 0.9, 0.7], 0.0) == [0, 1, 0, -1, 1, -1]
     assert planners.hand_moves([1.0, 1.0], 0.0) == [1, 0]  # closed on the way to the first
@@ -365,7 +365,7 @@ def _untimed(rows: list[dict]) -> list[dict]:
 
 
 def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
     from vtdata.eval.trials import evaluate_plans
     from vtwm.cem import CEMConfig
 
@@ -382,7 +382,7 @@ def test_eval_plan_trials_in_two_processes_give_the_rows_of_one(runs):
 
 def test_a_killed_evaluation_keeps_its_finished_trials_and_runs_only_the_rest(runs, tmp_path):
     from vtdata.errors import VtdataError
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
     from vtdata.eval.trials import evaluate_plans
     from vtwm.cem import CEMConfig
 
@@ -425,7 +425,7 @@ def test_the_study_report_counts_the_trials_of_an_unfinished_evaluation(runs, tm
     """A study's report written while (or after) its plan stage stopped shows the trials finished so far."""
     from types import SimpleNamespace
 
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
     from vtdata.eval.report import plan_markdown
     from vtdata.eval.study_report import _plans
     from vtdata.eval.trials import evaluate_plans

@@ -66,8 +66,8 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
-    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --place-tolerance, --grasp-spread, --release-spread, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --wrist-angle-unit, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
-    import vtdata.eval.plan
+    """--hand-init, --hand-constant, --subgoal-every, --phase-subgoals, --object-tolerance, --place-tolerance, --grasp-spread, --release-spread, --redemo-distance, --action-scale, --touch-cost, --mpc, --init-std, --bound, --noise-beta, --wrist-weight, --wrist-angle-unit, --horizon, --population and --iterations reach every evaluation the study runs, each in its own folder; bad values are refused."""
+    import vtdata.eval.plan_config
     import vtdata.eval.trials
     import vtwm.cem
     from vtdata.errors import VtdataError
@@ -76,11 +76,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     from vtdata.eval.study_config import ACTION_SCALES, HAND_INITS, StudyConfig, option_parts
 
     assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's defaults are eval-plan's
-    shared = ("first_spread", "grasp_spread", "release_spread", "object_tolerance", "place_tolerance", "wrist_weight", "wrist_angle_unit",
+    shared = ("first_spread", "grasp_spread", "release_spread", "object_tolerance", "place_tolerance", "redemo_distance", "wrist_weight", "wrist_angle_unit",
               "subgoal_every", "phase_subgoals", "mpc", "action_scale")  # fmt: skip
-    plan_defaults = vtdata.eval.plan.PlanEvalConfig()
+    plan_defaults = vtdata.eval.plan_config.PlanEvalConfig()
     assert all(getattr(StudyConfig(), name) == getattr(plan_defaults, name) for name in shared)
-    assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan.ACTION_SCALES
+    assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan_config.ACTION_SCALES
     paper, study_defaults = vtwm.cem.CEMConfig(), StudyConfig()  # the study's CEM defaults are the paper's
     for name in (
         "population",
@@ -147,6 +147,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert placing._plan("stack_cubes", "oracle") and seen[-1].place_tolerance == 0.01
     assert seen[-1].object_tolerance == OBJECT_REACHED
     assert (tmp_path / "reports" / "plan-phases-place-0.01m" / "stack_cubes" / "oracle.json").is_file()
+    assert all(c.redemo_distance is None for c in seen)  # --redemo-distance: the demonstrator again, from a lost cube
+    again = Study(StudyConfig(out=tmp_path, phase_subgoals=True, redemo_distance=0.03), progress=False)
+    assert again._plan("stack_cubes", "oracle") and seen[-1].redemo_distance == 0.03
+    assert (tmp_path / "reports" / "plan-phases-redemo-0.03m" / "stack_cubes" / "oracle.json").is_file()
+    assert option_parts(tmp_path / "plan-phases-redemo-0.03m") == {"phases", "redemo-0.03m"}
     # --grasp-spread, --release-spread, --wrist-angle-unit: the spreads where the hand closes and opens and
     # the wrist term's angle, in their own folder
     assert all((c.grasp_spread, c.release_spread, c.wrist_angle_unit) == (1.0, 1.0, 30.0) for c in seen)
@@ -184,6 +189,8 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
         StudyConfig(object_tolerance=0.0)
     with pytest.raises(VtdataError, match=r"--place-tolerance must be > 0 \[m\]"):
         StudyConfig(place_tolerance=-0.01)
+    with pytest.raises(VtdataError, match=r"--redemo-distance must be > 0 \[m\]"):
+        StudyConfig(redemo_distance=0.0)
     with pytest.raises(VtdataError, match=r"Unknown action_scale 'push'\. Available: shared, task"):
         StudyConfig(action_scale="push")
 

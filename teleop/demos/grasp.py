@@ -26,6 +26,8 @@ GRASP_QUAT = np.array([-0.5, -0.5, -0.5, 0.5])
 PINCH_X = 0.0245
 PINCH_Z = -0.0825
 THUMB_FACE_Y = 0.074  # inner face of the open thumb pad; the closed pad sits 4 mm further in
+HELD_CLOSURE = 0.8  # a hand closed this far (0 open .. 1 closed) may hold what is between its pads
+HELD_RADIUS = 0.025  # an object this near the pads' closing point of a closed hand is held [m]
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,23 @@ class PickPlaceDemonstrator(Demonstrator):
         """The point of the object that :meth:`place` aims; by default its position [m]."""
         return frame.env_state[7 * self._grasp.obj : 7 * self._grasp.obj + 3].astype(np.float64)
 
+    def holds(self, frame: Frame, g: GraspPlan) -> bool:
+        """Whether the hand already holds the object (a demonstration started mid-task): the hand closed
+        (``HELD_CLOSURE`` or more) and the object within ``HELD_RADIUS`` of the point its pads close on,
+        for the wrist where it is (privileged state, as the teleoperator sees it)."""
+        if frame.hand_state < HELD_CLOSURE:
+            return False
+        wrist = frame.wrist_quat.astype(np.float64)
+        turn = np.zeros(9)
+        inverse = np.array([GRASP_QUAT[0], *-GRASP_QUAT[1:]])
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, wrist, inverse)  # the wrist's rotation from the grasp orientation
+        mujoco.mju_quat2Mat(turn, quat)
+        pinch = np.array([PINCH_X, THUMB_FACE_Y - g.width / 2 - 0.003, PINCH_Z])
+        centre = frame.wrist_pos.astype(np.float64) + turn.reshape(3, 3) @ pinch
+        held = frame.env_state[7 * g.obj : 7 * g.obj + 3].astype(np.float64)
+        return bool(np.linalg.norm(held - centre) < HELD_RADIUS)
+
     def plan(self, frame: Frame) -> list[Waypoint]:
         rng = self.rng
         g = self.grasp(frame)
@@ -130,12 +149,19 @@ class PickPlaceDemonstrator(Demonstrator):
         self._above_index = -1
         self.target = np.zeros(3)
         self._offset = np.zeros(3)
+        up = np.array([0.0, 0.0, 1.0])
+        if self.holds(frame, g):  # started with the object in hand: lift it, then place it from there
+            self._lift_index = 0
+            self._quat = frame.wrist_quat.astype(np.float64).copy()
+            lift = frame.wrist_pos.astype(np.float64) + self.lift_height * up
+            return [Waypoint(lift, self._quat, 1.0, speed=0.12, hold=0.2, phase="lift")]
+        self._lift_index = 3
         self._quat, rot = _yawed(g.yaw)
         centre = g.centre + rot @ np.array([rng.normal(0.0, 0.002), rng.normal(0.0, 0.002), 0.0])
         if self.mode == "miss":
             centre = centre + np.array([0.0, 0.0, rng.uniform(0.04, 0.05)])
         wrist = wrist_for_grasp(centre, g.width, g.yaw)
-        q, up = self._quat, np.array([0.0, 0.0, 1.0])
+        q = self._quat
         return [
             Waypoint(wrist + self.approach_height * up, q, 0.0, speed=0.3, hold=0.2, phase="approach"),
             Waypoint(wrist, q, 0.0, speed=0.1, hold=0.2, phase="descend"),
@@ -144,7 +170,7 @@ class PickPlaceDemonstrator(Demonstrator):
         ]
 
     def reached(self, frame: Frame, index: int) -> None:
-        if index == 3:  # lifted: plan the carry from where the object sits in the hand
+        if index == self._lift_index:  # lifted: plan the carry from where the object sits in the hand
             self._plan_place(frame, index)
         elif index == self._above_index and self.straighten:  # above the target: look again
             offset, q = self._aim(frame, self.cursor[1], 0.0)

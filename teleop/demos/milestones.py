@@ -46,7 +46,13 @@ class Demonstration:
 
 
 def demonstrate(
-    env: SimEnv, seed: int, max_steps: int, mode: str = "success", every: int = 0, phase_ends: bool = False
+    env: SimEnv,
+    seed: int,
+    max_steps: int,
+    mode: str = "success",
+    every: int = 0,
+    phase_ends: bool = False,
+    state: SimState | None = None,
 ) -> Demonstration:
     """Run the task's demonstrator from ``seed`` (for at most ``max_steps`` control steps) and keep the
     moments its planning episode names; with ``every`` > 0, also an intermediate subgoal whenever
@@ -55,16 +61,23 @@ def demonstrate(
     ``phase_ends``, also one as each phase of the demonstrator ends (named by the phase), up to the
     planning episode's last subgoal, so that no subgoal spans a phase change (where the hand's command
     changes: a subgoal that takes the end of a descent and the closing of the hand together closes it
-    before the wrist is down).
+    before the wrist is down). With ``state``, the demonstrator starts there instead of at the reset
+    (a trial gone astray: what would it do from here?), and the start is that moment (phase ``now``).
 
     Raises:
         TeleopError: The demonstrator never reached a phase the planning episode names.
     """
     plan = env.task.planning
     demo = load(env.task.name, mode, env.config.ctrl_dt, seed=seed)
-    frame = env.reset(seed)
+    if state is None:
+        frame = env.reset(seed)
+        start = Milestone("reset", frame, env.snapshot(), 0) if plan.start is None else None
+    else:
+        restored = env.restore(state)
+        assert restored is not None  # (observed: restore renders by default)
+        frame = restored
+        start = Milestone("now", frame, env.snapshot(), 0)
     demo.reset(frame)
-    start = Milestone("reset", frame, env.snapshot(), 0) if plan.start is None else None
     wanted = list(plan.subgoals)
     subgoals: list[Milestone] = []
     phases: list[str] = []

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from vtdata.cli.fields import add_fields, from_args
-from vtdata.eval.plan import PlanEvalConfig
+from vtdata.eval.plan_config import PlanEvalConfig
 from vtwm.cem import CEMConfig
 
 

@@ -91,7 +91,7 @@ def candidate_ranking(
     near_goal: float = 0.0,
 ) -> dict:  # fmt: skip
     """Per trial seed (the paper protocol's start and first subgoal; with ``subgoal_every`` [s], the
-    intermediate subgoal that soon, see :class:`~vtdata.eval.plan.PlanEvalConfig`), the rank correlation
+    intermediate subgoal that soon, see :class:`~vtdata.eval.plan_config.PlanEvalConfig`), the rank correlation
     between the latent cost and the privileged distance of ``population`` candidates' end states, drawn
     from CEM's initial distribution and run in the true simulator (the oracle planner). Returns the mean
     and the per-seed values.

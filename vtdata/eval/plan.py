@@ -16,24 +16,21 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from teleop.demos.milestones import Demonstration, demonstrate
+from teleop.demos.milestones import Demonstration, Milestone, demonstrate
 from teleop.env import Frame, SimEnv, SimState
-from teleop.errors import InvalidName
-from teleop.tasks import names as task_names
+from teleop.errors import TeleopError
 from teleop.tasks.base import PlanningEpisode
 from vtdata.dataset import schema
 from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 from vtdata.eval.observe import LiveEncoder, cache_identity
+from vtdata.eval.plan_config import MAX_REDEMOS, PlanEvalConfig
 from vtdata.eval.planners import (
-    COSTS,
-    OBJECT_REACHED,
     CopyLastPlanner,
     Goal,
     Observation,
@@ -47,166 +44,9 @@ from vtdata.eval.planners import (
     reached,
     state_distance,
 )
-from vtwm.cem import ActionScale, CEMConfig, CEMError
+from vtwm.cem import ActionScale
 
 logger = logging.getLogger(__name__)
-
-GOALS = ("demo", "dataset")
-PROTOCOLS = ("paper", "final")
-ACTION_SCALES = ("shared", "task")
-
-
-@dataclass
-class PlanEvalConfig:
-    """What ``vtdata eval-plan`` does.
-
-    Attributes:
-        task: Task registry name.
-        trials: Initial states (seeds ``seed .. seed + trials - 1``).
-        attempts: CEM calls per subgoal (each from a fresh context), until it is reached.
-        mpc: Replan after every executed 6 Hz step (receding horizon) instead of open loop.
-        seed: First trial seed (keep it apart from the training episodes' seeds).
-        protocol: paper (the task's start and subgoals, from the demonstrator of the same seed) or final
-            (from the reset to the demonstrator's last frame).
-        goal: Goal images: demo (the demonstrator's frames from the same initial state) or dataset (the
-            frames of successful episodes of goal_dataset at the same phases).
-        goal_dataset: Recorded episodes for goal dataset (held out from training).
-        start: With protocol paper: where a trial starts instead of the task's declared start (``task``):
-            ``reset``, or a phase of the demonstrator (the state at its first frame).
-        subgoals: With protocol paper: the phases whose ends are the subgoals instead of the task's
-            declared ones (empty: the task's; ``done``: the demonstrator's last frame).
-        cost: latent (L2 of the vision latents, what a world model can score), privileged (the wrist's and
-            objects' distance to the goal state: the oracle only) or latent+touch (latent plus the L2 of the
-            imagined tactile latents to the goal frame's: a world model that imagines touch, VT-WM, or the oracle).
-        touch_weight: Weight of the touch term of ``latent+touch`` (1: an equal per-element error weighs
-            the same in both streams).
-        wrist_weight: Add this times the wrist term to every planner's cost: how far the plan's commanded
-            wrist pose ends from the subgoal frame's, in reach units (1: 3 cm or 30 degrees; see
-            :mod:`vtwm.wrist_cost`). The robot's own proprioception, no model needed (``random`` searches
-            nothing, so draws its plans as without it). 0: none, the paper's.
-        wrist_angle_unit: The wrist term's angle that weighs as much as 3 cm [deg]; 30 by default. On
-            stack_cubes the wrist stayed 16-21 degrees turned from the demonstrator's through the approach
-            (0.6 units, against the cube's image) and the fingers came down on the cube's edge; 10 turned it
-            there, and with ``grasp_spread`` 0.5 lost other trials later (docs/study-log.md, twelfth session).
-        max_demo_seconds: Longest demonstration run for the goals [s].
-        subgoal_every: Also take an intermediate subgoal from the demonstrator whenever this long has passed
-            since the start or the previous subgoal [s] (0: the protocol's subgoals only, the paper's way).
-        phase_subgoals: Also take a subgoal from the demonstrator as each of its phases ends (up to the
-            protocol's last subgoal), so that no subgoal spans a phase change: with ``--hand-init goal``
-            the plan's hand is the subgoal's, and a subgoal that takes the end of stack_cubes' descent and
-            the closing of the hand together pinches the cube's top before the wrist is down. False: the
-            protocol's subgoals only, the paper's way.
-        exact_rollout: Rerun the model over the whole window at every imagined step instead of the
-            cached rollout (same results within the context, a sliding window beyond; ~5x slower).
-        action_scale: Where CEM's action scale (its spread per action dimension, see
-            :class:`~vtwm.cem.ActionScale`) comes from: ``shared``, every dataset the planner was trained on
-            (or, for the reference planners, every ``--dataset``), the way the models were trained; or
-            ``task``, the planned task's dataset alone (one of them must be the task's).
-        first_spread: Factor on CEM's initial spread and clip (``cem.init_std``, ``cem.bound``) for a
-            trial's first subgoal alone (1: every subgoal alike, the paper's way). push's first subgoal is
-            the long approach from the reset, which the paper's spread does not reach; stack_cubes' later
-            subgoals (grasp, place) fail with twice that spread.
-        grasp_spread: The same factor at a subgoal on the way to which the hand closes (a grasp, see
-            :func:`~vtdata.eval.planners.hand_moves`; 1: like the others, the paper's way). With the
-            paper's spread a grasp plan's wrist wanders a few cm while the fingers close, and pushes or
-            tips the cube it is closing on (stack_cubes, docs/study-log.md) though it ends on target.
-        release_spread: The same at a subgoal on the way to which the closed hand opens (a release);
-            rack_plate's plate, set down in its slot, is pushed out of it (1 cm of play) by the wrist's
-            wandering while the fingers open.
-        object_tolerance: A subgoal is reached (no further CEM call for it) with the wrist within 3 cm
-            of the subgoal frame's and every task object within this distance of where it was then [m];
-            2 cm by default. stack_cubes' placement counted as reached with the cube 2.8 cm off the lower
-            one's centre, and the cube tipped off its edge as the hand opened; 0.01 asks for more calls
-            (and spends them on the grasp and the carry too, where the fingers move the cube).
-        place_tolerance: The same at a subgoal after which the demonstrator's hand opens (a placement:
-            what is held is let go where it is then) [m]; None: ``object_tolerance`` there too.
-        threads: Physics threads of the oracle planner.
-        workers: Processes running trials at once (each one thread); the rows are those of one process.
-        cem: Planner settings.
-    """
-
-    task: str = "push"
-    trials: int = 10
-    attempts: int = 3
-    mpc: bool = False
-    seed: int = 10_000
-    protocol: str = field(default="paper", metadata={"choices": PROTOCOLS})
-    goal: str = field(default="demo", metadata={"choices": GOALS})
-    goal_dataset: Path | None = None
-    start: str = "task"
-    subgoals: tuple[str, ...] = ()
-    cost: str = field(default="latent", metadata={"choices": COSTS})
-    touch_weight: float = 1.0
-    wrist_weight: float = 0.0
-    wrist_angle_unit: float = 30.0
-    max_demo_seconds: float = 40.0
-    subgoal_every: float = 0.0
-    phase_subgoals: bool = False
-    exact_rollout: bool = False
-    action_scale: str = field(default="shared", metadata={"choices": ACTION_SCALES})
-    first_spread: float = 1.0
-    grasp_spread: float = 1.0
-    release_spread: float = 1.0
-    object_tolerance: float = OBJECT_REACHED
-    place_tolerance: float | None = None
-    threads: int = 1
-    workers: int = 1
-    cem: CEMConfig = field(default_factory=CEMConfig)
-
-    def __post_init__(self) -> None:
-        if self.task not in task_names():
-            raise InvalidName("task", self.task, task_names())
-        if not self.subgoal_every >= 0:
-            raise VtdataError(f"--subgoal-every must be >= 0 [s], got {self.subgoal_every}")
-        if self.subgoal_every and self.goal != "demo":
-            raise VtdataError("--subgoal-every takes subgoals from the demonstrator: it needs --goal demo")
-        if self.phase_subgoals and (self.goal != "demo" or self.protocol != "paper"):
-            raise VtdataError(
-                "--phase-subgoals takes the demonstrator's phase ends as subgoals: it needs --goal demo and "
-                f"--protocol paper, got --goal {self.goal} --protocol {self.protocol}"
-            )
-        if self.workers < 1 or self.threads < 1:
-            raise VtdataError(f"workers and threads must be >= 1, got {self.workers} and {self.threads}")
-        if self.trials < 1 or self.attempts < 1:
-            raise VtdataError(f"trials and attempts must be >= 1, got {self.trials} and {self.attempts}")
-        if not self.touch_weight > 0:
-            raise VtdataError(f"--touch-weight must be > 0, got {self.touch_weight}")
-        if not self.wrist_weight >= 0:
-            raise VtdataError(f"--wrist-weight must be >= 0 (0: no wrist term), got {self.wrist_weight}")
-        if not 0 < self.wrist_angle_unit <= 180:
-            raise VtdataError(
-                f"--wrist-angle-unit must be in (0, 180] [deg] (the default: 30), got {self.wrist_angle_unit}"
-            )
-        if not self.object_tolerance > 0:
-            raise VtdataError(
-                f"--object-tolerance must be > 0 [m] (the default: {OBJECT_REACHED:g}), got {self.object_tolerance}"
-            )
-        if self.place_tolerance is not None and not self.place_tolerance > 0:
-            raise VtdataError(
-                f"--place-tolerance must be > 0 [m] (or left out: --object-tolerance), got {self.place_tolerance}"
-            )
-        for flag, factor, which in (("--first-spread", self.first_spread, "the first subgoal"),
-                                    ("--grasp-spread", self.grasp_spread, "a grasp's subgoal"),
-                                    ("--release-spread", self.release_spread, "a release's subgoal")):  # fmt: skip
-            if not factor > 0:
-                raise VtdataError(f"{flag} must be > 0 (1: {which} like the others), got {factor}")
-            try:  # CEM's own checks of the widened spread and clip, before any trial runs
-                self.cem.widened(factor)
-            except CEMError as error:
-                raise VtdataError(f"{flag} {factor:g} gives {which}: {error}") from None
-        if self.seed < 0 or not self.max_demo_seconds > 0:
-            raise VtdataError(f"need seed >= 0 and max_demo_seconds > 0, got {self.seed} and {self.max_demo_seconds}")
-        for name, value, valid in (("goal", self.goal, GOALS), ("protocol", self.protocol, PROTOCOLS), ("cost", self.cost, COSTS),
-                                   ("action_scale", self.action_scale, ACTION_SCALES)):  # fmt: skip
-            if value not in valid:
-                raise VtdataError(f"Unknown {name} {value!r}. Available: {', '.join(valid)}")
-        self.subgoals = tuple(self.subgoals)
-        if self.protocol != "paper" and (self.start != "task" or self.subgoals):
-            raise VtdataError(
-                "--start and --subgoals change the paper protocol's planning episode: use --protocol paper"
-            )
-        if self.goal == "dataset" and self.goal_dataset is None:
-            raise VtdataError("goal='dataset' needs goal_dataset (a dataset with successful episodes of the task)")
 
 
 def planning_episode(
@@ -223,20 +63,36 @@ def planning_episode(
     )
 
 
-def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> Demonstration:
-    """The demonstrator run from ``seed`` under the protocol's planning episode."""
+def setup_trial(env: SimEnv, cfg: PlanEvalConfig, seed: int, state: SimState | None = None) -> Demonstration:
+    """The demonstrator run from ``seed`` under the protocol's planning episode (from ``state`` instead
+    of the reset where given: see :func:`~teleop.demos.milestones.demonstrate`)."""
     task = env.task
     declared = task.planning
     task.planning = planning_episode(env, cfg.protocol, cfg.start, cfg.subgoals)  # (shadowed for this run only)
     try:
         every = round(cfg.subgoal_every / env.config.ctrl_dt)
         steps = round(cfg.max_demo_seconds / env.config.ctrl_dt)
-        demo = demonstrate(env, seed, steps, every=every, phase_ends=cfg.phase_subgoals)
+        demo = demonstrate(env, seed, steps, every=every, phase_ends=cfg.phase_subgoals, state=state)
     finally:
         task.planning = declared
     if not demo.success:
         logger.warning("the demonstrator did not succeed from seed %d; its frames are the goals anyway", seed)
     return demo
+
+
+def redemonstrate(env: SimEnv, cfg: PlanEvalConfig, seed: int) -> list[Milestone]:
+    """The demonstrator's subgoals from where the trial is now (``--redemo-distance``), the simulator
+    left as it was; none where the demonstrator cannot go on from here."""
+    here = env.snapshot()
+    try:
+        return setup_trial(env, cfg, seed, state=here).subgoals
+    except TeleopError as error:
+        logger.warning(
+            "seed %d: no subgoals from the demonstrator from here (%s); going on with the old ones", seed, error
+        )
+        return []
+    finally:
+        env.restore(here, observe=False)
 
 
 def dataset_goals(root: Path, task: str, phases: tuple[str, ...] = ("done",)) -> list[list[np.ndarray]]:
@@ -308,11 +164,12 @@ def run_trial(
     encoder.reset()
     latents = encoder.encode(frame)
     plan_time, plans, rows = 0.0, 0, []
-    hands = [float(m.frame.hand_state) for m in demo.subgoals]
-    tolerances = object_tolerances(hands, cfg.object_tolerance, cfg.place_tolerance)
-    moves = hand_moves(hands, float(frame.hand_state))
+    subgoals, tolerances, moves = _subgoals([], [], [], demo.subgoals, cfg, float(frame.hand_state))
     at_move = {1: cfg.grasp_spread, -1: cfg.release_spread, 0: 1.0}  # CEM's spread where the hand closes, opens
-    for k, milestone in enumerate(demo.subgoals):
+    k, redemos = -1, 0
+    while k + 1 < len(subgoals):
+        k += 1
+        milestone = subgoals[k]
         image = goal_images[k] if goal_images is not None else milestone.frame.scene
         assert image is not None
         goal = Goal.of_frame(encoder.encode_scene(image), milestone.frame)
@@ -368,6 +225,13 @@ def run_trial(
                 "object_tolerance_m": tolerances[k],
             }
         )
+        if not there and cfg.redemo_distance is not None and object_gap > cfg.redemo_distance and redemos < MAX_REDEMOS:
+            fresh = redemonstrate(env, cfg, seed)
+            if fresh:  # the rest of the trial plans through the demonstrator's subgoals from here
+                redemos += 1
+                rows[-1]["redemo"] = True
+                subgoals, tolerances, moves = _subgoals(subgoals[: k + 1], tolerances[: k + 1], moves[: k + 1],
+                                                        fresh, cfg, float(frame.hand_state))  # fmt: skip
     return {
         "seed": seed,
         "success": bool(frame.success),
@@ -375,11 +239,27 @@ def run_trial(
         "start": demo.start.phase,
         "subgoals": rows,
         "subgoals_reached": sum(r["reached"] for r in rows),
+        "redemos": redemos,
         "plans": plans,
         "plan_time_s": plan_time,
         "plan_time_per_plan_s": plan_time / max(plans, 1),
         "final_cost": rows[-1]["final_cost"] if rows else None,
     }
+
+
+def _subgoals(
+    done: list[Milestone],
+    tolerances: list[float],
+    moves: list[int],
+    fresh: list[Milestone],
+    cfg: PlanEvalConfig,
+    hand: float,
+) -> tuple[list[Milestone], list[float], list[int]]:
+    """``done`` followed by ``fresh``, with each subgoal's object tolerance and hand move (see
+    :func:`~vtdata.eval.planners.hand_moves`; ``hand``: the hand's closure as ``fresh`` begins)."""
+    hands = [float(m.frame.hand_state) for m in fresh]
+    tolerances = tolerances + object_tolerances(hands, cfg.object_tolerance, cfg.place_tolerance)
+    return done + fresh, tolerances, moves + hand_moves(hands, hand)
 
 
 def oracle_encoder(root: Path, touch: bool = False) -> LiveEncoder:

@@ -11,10 +11,10 @@ from typing import TYPE_CHECKING
 from vtdata.errors import VtdataError
 
 if TYPE_CHECKING:
-    from vtdata.eval.plan import PlanEvalConfig
+    from vtdata.eval.plan_config import PlanEvalConfig
 
 HAND_INITS = ("zero", "hold", "goal")  # the CLI's choices, as vtwm.cem.HAND_INITS (not imported here: torch)
-ACTION_SCALES = ("shared", "task")  # the CLI's choices, as vtdata.eval.plan.ACTION_SCALES
+ACTION_SCALES = ("shared", "task")  # the CLI's choices, as vtdata.eval.plan_config.ACTION_SCALES
 STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
 OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
@@ -78,6 +78,9 @@ class StudyConfig:
             (eval-plan --object-tolerance) [m]; 0.02, the default.
         place_tolerance: The same at a subgoal after which the hand lets go (eval-plan --place-tolerance)
             [m]; None: ``object_tolerance`` there too.
+        redemo_distance: Where a subgoal is missed with an object farther than this from the
+            demonstrator's, the rest of the trial plans through the demonstrator's subgoals from there
+            (eval-plan --redemo-distance) [m]; None, the paper's: the first demonstration's alone.
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
@@ -124,6 +127,7 @@ class StudyConfig:
     release_spread: float = 1.0
     object_tolerance: float = 0.02
     place_tolerance: float | None = None
+    redemo_distance: float | None = None
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
     wrist_angle_unit: float = 30.0
@@ -162,8 +166,8 @@ class StudyConfig:
 
     def plan_eval_config(self, task: str, cost: str = "latent") -> PlanEvalConfig:
         """The eval-plan settings the plan stages run ``task`` with (``cost``: the planner's), checked by
-        :class:`~vtdata.eval.plan.PlanEvalConfig` and :class:`~vtwm.cem.CEMConfig` themselves."""
-        from vtdata.eval.plan import PlanEvalConfig
+        :class:`~vtdata.eval.plan_config.PlanEvalConfig` and :class:`~vtwm.cem.CEMConfig` themselves."""
+        from vtdata.eval.plan_config import PlanEvalConfig
         from vtwm.cem import CEMConfig, CEMError
 
         try:
@@ -178,14 +182,14 @@ class StudyConfig:
             action_scale=self.action_scale, object_tolerance=self.object_tolerance,
             place_tolerance=self.place_tolerance, mpc=self.mpc, wrist_weight=self.wrist_weight,
             wrist_angle_unit=self.wrist_angle_unit, first_spread=self.first_spread, grasp_spread=self.grasp_spread,
-            release_spread=self.release_spread,
+            release_spread=self.release_spread, redemo_distance=self.redemo_distance,
         )  # fmt: skip
 
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|continue)-[0-9]+(?=-|$)"
-    r"|(?:objects|place)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
+    r"|(?:objects|place|redemo)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
 
