@@ -69,6 +69,15 @@ def test_from_a_pushed_cube_the_demonstrator_grasps_it_where_it_lies(env):
     assert again.success
 
 
+def test_from_a_hand_closed_on_nothing_the_demonstrator_lets_go_and_grasps_the_cube_where_it_rests(env):
+    missed = demonstrate(env, seed=10_001, max_steps=STEPS, mode="miss", phase_ends=True)
+    closed = next(m for m in missed.subgoals if m.phase == "grasp")  # the pinch closed above the cube
+    assert closed.frame.hand_state > 0.9
+    again = demonstrate(env, seed=10_001, max_steps=STEPS, phase_ends=True, state=closed.state)
+    assert again.phases[:3] == ["let_go", "approach", "descend"]
+    assert again.success
+
+
 class _Encoder:
     """What run_trial asks of a LiveEncoder, with nothing to learn: every latent is 0."""
 

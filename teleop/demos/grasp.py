@@ -27,7 +27,10 @@ PINCH_X = 0.0245
 PINCH_Z = -0.0825
 THUMB_FACE_Y = 0.074  # inner face of the open thumb pad; the closed pad sits 4 mm further in
 HELD_CLOSURE = 0.8  # a hand closed this far (0 open .. 1 closed) may hold what is between its pads
-HELD_RADIUS = 0.025  # an object this near the pads' closing point of a closed hand is held [m]
+HELD_FORCE = 1.0  # normal force on a pad that pinches something [N] (a held cube: 1-13 N on a finger, 11-33 the thumb)
+LET_GO = 0.2  # a demonstration started with the hand closed more than this, holding nothing, opens it first
+LET_GO_RISE = 0.03  # and backs off upward this far while it opens [m]
+HELD_RADIUS = 0.04  # an object whose centre is this near two pinching pads' midpoint is what they hold [m]
 
 
 @dataclass(frozen=True)
@@ -127,35 +130,41 @@ class PickPlaceDemonstrator(Demonstrator):
 
     def holds(self, frame: Frame, g: GraspPlan) -> bool:
         """Whether the hand already holds the object (a demonstration started mid-task): the hand closed
-        (``HELD_CLOSURE`` or more) and the object within ``HELD_RADIUS`` of the point its pads close on,
-        for the wrist where it is (privileged state, as the teleoperator sees it)."""
-        if frame.hand_state < HELD_CLOSURE:
+        (``HELD_CLOSURE`` or more), the thumb's pad and the index's or the middle's each pressed with
+        ``HELD_FORCE`` or more, and the object's centre within ``HELD_RADIUS`` of the midpoint of two
+        such pads (privileged state and touch, as the teleoperator sees and feels it)."""
+        normal = frame.tactile_force[0::3]  # (4,) per finger, in FINGERS' order: thumb, index, middle, ring
+        if frame.hand_state < HELD_CLOSURE or normal[0] < HELD_FORCE:
             return False
-        wrist = frame.wrist_quat.astype(np.float64)
-        turn = np.zeros(9)
-        inverse = np.array([GRASP_QUAT[0], *-GRASP_QUAT[1:]])
-        quat = np.zeros(4)
-        mujoco.mju_mulQuat(quat, wrist, inverse)  # the wrist's rotation from the grasp orientation
-        mujoco.mju_quat2Mat(turn, quat)
-        pinch = np.array([PINCH_X, THUMB_FACE_Y - g.width / 2 - 0.003, PINCH_Z])
-        centre = frame.wrist_pos.astype(np.float64) + turn.reshape(3, 3) @ pinch
-        held = frame.env_state[7 * g.obj : 7 * g.obj + 3].astype(np.float64)
-        return bool(np.linalg.norm(held - centre) < HELD_RADIUS)
+        tips = frame.fingertip_pos.astype(np.float64)
+        centre = frame.env_state[7 * g.obj : 7 * g.obj + 3].astype(np.float64)
+        return any(
+            normal[f] >= HELD_FORCE and np.linalg.norm(centre - 0.5 * (tips[0] + tips[f])) < HELD_RADIUS for f in (1, 2)
+        )
 
     def plan(self, frame: Frame) -> list[Waypoint]:
-        rng = self.rng
         g = self.grasp(frame)
         self._grasp = g
         self._above_index = -1
         self.target = np.zeros(3)
         self._offset = np.zeros(3)
+        self._look_index = -1
         up = np.array([0.0, 0.0, 1.0])
         if self.holds(frame, g):  # started with the object in hand: lift it, then place it from there
             self._lift_index = 0
             self._quat = frame.wrist_quat.astype(np.float64).copy()
             lift = frame.wrist_pos.astype(np.float64) + self.lift_height * up
             return [Waypoint(lift, self._quat, 1.0, speed=0.12, hold=0.2, phase="lift")]
+        if frame.hand_state > LET_GO:  # a closed hand that holds nothing: let go, back off, then look again
+            self._look_index, self._lift_index = 0, 4
+            rise = frame.wrist_pos.astype(np.float64) + LET_GO_RISE * up
+            return [Waypoint(rise, frame.wrist_quat.astype(np.float64), 0.0, speed=0.05, hold=0.6, phase="let_go")]
         self._lift_index = 3
+        return self._pick(g)
+
+    def _pick(self, g: GraspPlan) -> list[Waypoint]:
+        """Approach, descend, pinch and lift the object ``g`` names, from above."""
+        rng, up = self.rng, np.array([0.0, 0.0, 1.0])
         self._quat, rot = _yawed(g.yaw)
         centre = g.centre + rot @ np.array([rng.normal(0.0, 0.002), rng.normal(0.0, 0.002), 0.0])
         if self.mode == "miss":
@@ -170,7 +179,10 @@ class PickPlaceDemonstrator(Demonstrator):
         ]
 
     def reached(self, frame: Frame, index: int) -> None:
-        if index == self._lift_index:  # lifted: plan the carry from where the object sits in the hand
+        if index == self._look_index:  # let go: take the object from where it has come to rest
+            self._grasp = self.grasp(frame)
+            self.waypoints[index + 1 :] = self._pick(self._grasp)
+        elif index == self._lift_index:  # lifted: plan the carry from where the object sits in the hand
             self._plan_place(frame, index)
         elif index == self._above_index and self.straighten:  # above the target: look again
             offset, q = self._aim(frame, self.cursor[1], 0.0)
