@@ -386,3 +386,26 @@ def test_a_wipe_counts_only_to_the_left_with_the_cloth_on_the_table():
     for _ in range(round(2.0 / model.opt.timestep)):
         mujoco.mj_step(model, data)
     assert -0.8 < task.environment_state(data)[2] < -0.7  # landed on the floor, not falling for ever
+
+
+def test_a_cube_stacked_on_any_of_its_faces_is_stacked_and_one_on_an_edge_is_not():
+    """stack_cubes' predicate: the blue cube set on the yellow one counts whichever face it rests on (a cube
+    that fell onto a side and was stacked so), not leaning 45 degrees; the test once asked its z axis up."""
+    env = SimEnv("stack_cubes", EnvConfig(render_camera=False, render_tactile=False))
+    env.reset(10_001)
+    task, model, data = env.task, env.model, env.data
+    yellow = task.environment_state(data)[7:10].astype(float)
+    on_top = yellow + np.array([0.0, 0.0, task.config.yellow_half + task.config.blue_half])
+
+    def stacked(quat: np.ndarray) -> bool:
+        task.set_object_pose(data, 0, on_top, quat)  # the hand stays where the reset put it, far from both
+        mujoco.mj_forward(model, data)
+        return task.success(model, data)
+
+    half = np.sqrt(0.5)
+    assert stacked(np.array([1.0, 0.0, 0.0, 0.0]))  # on its bottom face
+    assert stacked(np.array([half, half, 0.0, 0.0]))  # fallen onto a side: turned 90 degrees about x
+    assert stacked(np.array([half, 0.0, half, 0.0]))  # about y
+    tilt = np.pi / 8  # 45 degrees about x: on an edge
+    assert not stacked(np.array([np.cos(tilt), np.sin(tilt), 0.0, 0.0]))
+    env.close()

@@ -27,7 +27,10 @@ PINCH_X = 0.0245
 PINCH_Z = -0.0825
 THUMB_FACE_Y = 0.074  # inner face of the open thumb pad; the closed pad sits 4 mm further in
 HELD_CLOSURE = 0.8  # a hand closed this far (0 open .. 1 closed) may hold what is between its pads
-HELD_FORCE = 1.0  # normal force on a pad that pinches something [N] (a held cube: 1-13 N on a finger, 11-33 the thumb)
+# normal forces of a firm pinch [N]: the demonstrator holds a cube with 11-33 N on the thumb, 1-13 N on the
+# index or the middle; one the thumb presses less has slipped (it goes on slipping as the hand moves)
+HELD_THUMB_FORCE = 5.0
+HELD_FINGER_FORCE = 1.0
 LET_GO = 0.2  # a demonstration started with the hand closed more than this, holding nothing, opens it first
 LET_GO_RISE = 0.03  # and backs off upward this far while it opens [m]
 HELD_RADIUS = 0.04  # an object whose centre is this near two pinching pads' midpoint is what they hold [m]
@@ -130,16 +133,18 @@ class PickPlaceDemonstrator(Demonstrator):
 
     def holds(self, frame: Frame, g: GraspPlan) -> bool:
         """Whether the hand already holds the object (a demonstration started mid-task): the hand closed
-        (``HELD_CLOSURE`` or more), the thumb's pad and the index's or the middle's each pressed with
-        ``HELD_FORCE`` or more, and the object's centre within ``HELD_RADIUS`` of the midpoint of two
-        such pads (privileged state and touch, as the teleoperator sees and feels it)."""
+        (``HELD_CLOSURE`` or more), the thumb's pad pressed with ``HELD_THUMB_FORCE`` or more and the
+        index's or the middle's with ``HELD_FINGER_FORCE``, and the object's centre within
+        ``HELD_RADIUS`` of the midpoint of the thumb's and such a finger's pads (privileged state and
+        touch, as the teleoperator sees and feels it)."""
         normal = frame.tactile_force[0::3]  # (4,) per finger, in FINGERS' order: thumb, index, middle, ring
-        if frame.hand_state < HELD_CLOSURE or normal[0] < HELD_FORCE:
+        if frame.hand_state < HELD_CLOSURE or normal[0] < HELD_THUMB_FORCE:
             return False
         tips = frame.fingertip_pos.astype(np.float64)
         centre = frame.env_state[7 * g.obj : 7 * g.obj + 3].astype(np.float64)
         return any(
-            normal[f] >= HELD_FORCE and np.linalg.norm(centre - 0.5 * (tips[0] + tips[f])) < HELD_RADIUS for f in (1, 2)
+            normal[f] >= HELD_FINGER_FORCE and np.linalg.norm(centre - 0.5 * (tips[0] + tips[f])) < HELD_RADIUS
+            for f in (1, 2)
         )
 
     def plan(self, frame: Frame) -> list[Waypoint]:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from teleop.demos.base import DONE
 from teleop.demos.registry import load
 from teleop.env import Frame, SimEnv, SimState
@@ -76,6 +78,9 @@ def demonstrate(
         restored = env.restore(state)
         assert restored is not None  # (observed: restore renders by default)
         frame = restored
+        # the demonstrator steers from the wrist it sees; a target left below a pressing hand would
+        # offset all it commands, so the target starts at the wrist, as at a reset
+        env.wrist.set_target(frame.wrist_pos.astype(np.float64), frame.wrist_quat.astype(np.float64))
         start = Milestone("now", frame, env.snapshot(), 0)
     demo.reset(frame)
     wanted = list(plan.subgoals)

@@ -2,12 +2,27 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
-from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw
+from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw, fold_turn
 from teleop.env import Frame
 
 BLUE_HALF, YELLOW_HALF = 0.025, 0.03
+
+
+def cube_yaw(quat: np.ndarray) -> float:
+    """The wrist yaw whose pads meet two faces of a cube squarely, whichever face it rests on [rad]: the
+    turn about world z of one of its horizontal axes, folded into a quarter turn (for a cube resting
+    on its bottom face, :func:`face_yaw`; a cube that fell onto a side is turned about a horizontal axis)."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(quat, dtype=np.float64))
+    axes = rot.reshape(3, 3).T  # (3, 3): the cube's x, y, z axes in world coordinates
+    up = int(np.argmax(np.abs(axes[:, 2])))
+    if up == 2:
+        return face_yaw(quat)
+    side = axes[(up + 1) % 3]
+    return fold_turn(float(np.arctan2(side[1], side[0])), 4)
 
 
 class StackCubesDemonstrator(PickPlaceDemonstrator):
@@ -27,7 +42,7 @@ class StackCubesDemonstrator(PickPlaceDemonstrator):
     def grasp(self, frame: Frame) -> GraspPlan:
         blue = frame.env_state[:3].astype(np.float64)
         # turn the wrist with the cube, so the pads meet two of its faces squarely
-        return GraspPlan(obj=0, centre=blue, width=2 * BLUE_HALF, yaw=face_yaw(frame.env_state[3:7]))
+        return GraspPlan(obj=0, centre=blue, width=2 * BLUE_HALF, yaw=cube_yaw(frame.env_state[3:7]))
 
     def place(self, frame: Frame) -> np.ndarray:
         yellow = frame.env_state[7:10].astype(np.float64)

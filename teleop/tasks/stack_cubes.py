@@ -8,7 +8,13 @@ import mujoco
 import numpy as np
 
 from teleop.config import require
-from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, require_placement, sample_apart, up_axis, yaw_quat
+from teleop.tasks.base import PlanningEpisode, Task, TaskConfig, body_axis, require_placement, sample_apart, yaw_quat
+
+
+def flat(quat: np.ndarray) -> bool:
+    """Whether a cube rests on one of its faces, whichever: one of its axes within ~18 degrees of vertical
+    (a cube that fell onto a side and was stacked so is stacked, one leaning on an edge is not)."""
+    return max(abs(float(body_axis(quat, k)[2])) for k in range(3)) > 0.95
 
 
 @dataclass
@@ -93,5 +99,5 @@ class StackCubesTask(Task):
         blue, yellow = state[:3], state[7:10]
         on_top = abs(blue[2] - (yellow[2] + cfg.yellow_half + cfg.blue_half)) < 0.005
         centred = np.linalg.norm(blue[:2] - yellow[:2]) <= cfg.tolerance
-        upright = up_axis(state[3:7])[2] > 0.95 and up_axis(state[10:14])[2] > 0.95
+        upright = flat(state[3:7]) and flat(state[10:14])
         return bool(on_top and centred and upright and not self.hand_touches(model, data, self._blue))
