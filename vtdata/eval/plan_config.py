@@ -14,7 +14,7 @@ from vtwm.cem import CEMConfig, CEMError
 GOALS = ("demo", "dataset")
 PROTOCOLS = ("paper", "final")
 ACTION_SCALES = ("shared", "task")
-MAX_REDEMOS = 2  # runs of the demonstrator from a trial gone astray (--redemo-distance), per trial
+MAX_REDEMOS = 4  # runs of the demonstrator from a trial gone astray (--redemo-distance), per trial
 
 
 @dataclass
