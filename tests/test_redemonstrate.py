@@ -137,3 +137,23 @@ def test_redemo_distance_is_checked():
         PlanEvalConfig(redemo_distance=0.0)
     with pytest.raises(VtdataError, match=r"--goal demo"):
         PlanEvalConfig(redemo_distance=0.03, goal="dataset", goal_dataset="x")
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -0.6, 1.2])
+def test_a_fallen_cubes_grasp_yaw_is_the_turn_of_its_faces_whichever_rests_below(yaw):
+    """cube_yaw: a cube turned by ``yaw`` about world z gives the same grasp yaw (folded into a quarter
+    turn) on its bottom face and after falling onto a side (a quarter turn about its x or y axis first)."""
+    import mujoco
+
+    from teleop.demos.grasp import fold_turn
+    from teleop.demos.stack_cubes import cube_yaw
+
+    def turned(side: np.ndarray) -> np.ndarray:
+        z, q = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]), np.zeros(4)
+        mujoco.mju_mulQuat(q, z, side)
+        return q
+
+    half = np.sqrt(0.5)
+    for side in ([1.0, 0.0, 0.0, 0.0], [half, half, 0.0, 0.0], [half, 0.0, half, 0.0]):
+        got = cube_yaw(turned(np.array(side)))
+        assert abs(fold_turn(got - yaw, 4)) < 1e-6, (side, got)

@@ -7,8 +7,10 @@ and plans through its subgoals (the demonstrator's frames as named phases end); 
 starts from the reset with the demonstrator's last frame as the one goal. Each subgoal gets up to
 ``attempts`` CEM calls of ``H`` steps, each executed open loop (or, with ``mpc``, one step at a time)
 from a fresh context; the next subgoal starts once it is reached (wrist within 3 cm and every object
-within 2 cm of the demonstrator's state there) or the calls are spent. Success is the task's own
-predicate at the end.
+within 2 cm of the demonstrator's state there) or the calls are spent; with ``redemo_distance``, a
+subgoal missed with an object astray runs the demonstrator again from there for the rest
+(:func:`redemonstrate`). Success is the task's own predicate at the end. The settings:
+:mod:`vtdata.eval.plan_config`.
 """
 
 from __future__ import annotations
