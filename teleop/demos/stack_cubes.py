@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from teleop.demos.grasp import GraspPlan, PickPlaceDemonstrator, face_yaw, fold_turn
 from teleop.env import Frame
+from teleop.tasks.base import body_axis
 
 BLUE_HALF, YELLOW_HALF = 0.025, 0.03
 
@@ -15,10 +15,8 @@ def cube_yaw(quat: np.ndarray) -> float:
     """The wrist yaw whose pads meet two faces of a cube squarely, whichever face it rests on [rad]: the
     turn about world z of one of its horizontal axes, folded into a quarter turn (for a cube resting
     on its bottom face, :func:`face_yaw`; a cube that fell onto a side is turned about a horizontal axis)."""
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, np.asarray(quat, dtype=np.float64))
-    axes = rot.reshape(3, 3).T  # (3, 3): the cube's x, y, z axes in world coordinates
-    up = int(np.argmax(np.abs(axes[:, 2])))
+    axes = [body_axis(quat, k) for k in range(3)]  # the cube's x, y, z axes in world coordinates
+    up = int(np.argmax([abs(a[2]) for a in axes]))
     if up == 2:
         return face_yaw(quat)
     side = axes[(up + 1) % 3]
