@@ -21,8 +21,15 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48",
     ]  # fmt: skip
     assert cli_main(argv) == 0
-    # CEM's sizes and the held-out training's steps, not the paper's, name the planning results
-    sizes = "-population-6-iterations-1-horizon-2-continue-3"
+    # CEM's sizes and the training's steps, not the paper's, name the runs and the planning results
+    sizes = "-population-6-iterations-1-horizon-2-wm-6-continue-3"
+    assert sorted(p.name for p in (out / "runs").iterdir() if p.is_dir()) == [
+        "v-wm-6",
+        "v-wm-6+push-continue-3",
+        "vt-wm-6",
+        "vt-wm-6+push-continue-3",
+    ]
+    assert (out / "reports" / "rollouts-wm-6.json").is_file()
     report = (out / "reports" / f"report{sizes}.md").read_text()
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
                     "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
@@ -44,7 +51,8 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "record",
         "encoders",
         "encode",
-        "train",
+        "train-wm-6",
+        "rollouts-wm-6",
         f"plan{sizes}",
         f"held_out{sizes}",
         f"report{sizes}",
@@ -53,16 +61,16 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     assert cli_main(argv) == 0
     assert json.loads((out / "stages.json").read_text())["record"] == stages["record"]
     # training continued longer on the held-out task: its own runs and results, the default's kept
-    before = (out / "runs" / "vt+push-continue-3" / "ckpt.pt").read_bytes()
+    before = (out / "runs" / "vt-wm-6+push-continue-3" / "ckpt.pt").read_bytes()
     longer = [*argv, "--continue-steps", "5", "--planners", "vt", "copy-last", "--stages", "held_out", "report"]
     assert cli_main(longer) == 0
     from vtwm.checkpoint import load_checkpoint
 
-    assert load_checkpoint(out / "runs" / "vt+push-continue-5" / "ckpt.pt")["step"] == 5
-    assert (out / "runs" / "vt+push-continue-3" / "ckpt.pt").read_bytes() == before
-    longer_plans = out / "reports" / "plan-population-6-iterations-1-horizon-2-continue-5" / "push"
+    assert load_checkpoint(out / "runs" / "vt-wm-6+push-continue-5" / "ckpt.pt")["step"] == 5
+    assert (out / "runs" / "vt-wm-6+push-continue-3" / "ckpt.pt").read_bytes() == before
+    longer_plans = out / "reports" / "plan-population-6-iterations-1-horizon-2-wm-6-continue-5" / "push"
     assert sorted(p.name for p in longer_plans.iterdir()) == ["copy-last.json", "vt.json"]
-    assert "vt+push-continue-5" in json.loads((longer_plans / "vt.json").read_text())["checkpoint"]
+    assert "vt-wm-6+push-continue-5" in json.loads((longer_plans / "vt.json").read_text())["checkpoint"]
 
 
 def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch):
@@ -290,6 +298,10 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
 
     assert option_parts(_Study(_Config(out=tmp_path, release_spread=0.5, continue_steps=2000)).plans) == {
         "release-0.5", "continue-2000"}  # fmt: skip
+    longer = _Study(_Config(out=tmp_path, release_spread=0.5, wm_steps=4000))
+    assert option_parts(longer.plans) == {"release-0.5", "wm-4000"}
+    assert longer.rollouts.name == "rollouts-wm-4000.json" and longer.timing_key("train") == "train-wm-4000"
+    assert _Study(_Config(out=tmp_path)).timing_key("train") == "train"  # the default's runs keep their names
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 
@@ -338,10 +350,10 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     # every planning option the study names a folder by, each changed alone: one part of its own
     assert Study(StudyConfig(out=tmp_path), progress=False).options == ""
     alone = {"hand_init": "goal", "hand_constant": True, "grasp_spread": 0.5, "release_spread": 0.5,
-             "wrist_angle_unit": 10.0, "phase_subgoals": True, "place_tolerance": 0.01}  # fmt: skip
+             "wrist_angle_unit": 10.0, "phase_subgoals": True, "place_tolerance": 0.01, "wm_steps": 4000}  # fmt: skip
     names = [Study(StudyConfig(out=tmp_path, **{k: v}), progress=False).options for k, v in alone.items()]
     assert names == ["-hand-goal", "-hand-constant", "-grasp-0.5", "-release-0.5", "-angle-10", "-phases",
-                     "-place-0.01m"]  # fmt: skip
+                     "-place-0.01m", "-wm-4000"]  # fmt: skip
     assert options_comparison(tmp_path) == ("", [])
     report("plan", "push", "vt", [False] * 8)
     report("plan-scale-task", "push", "vt", [True] * 7 + [False])

@@ -101,7 +101,20 @@ class Study:
         for name in ("population", "iterations", "horizon"):
             if changed(name):
                 parts.append(f"{name}-{getattr(c, name)}")
-        return "".join(f"-{p}" for p in parts) + self.continued
+        return "".join(f"-{p}" for p in parts) + self.trained + self.continued
+
+    @property
+    def trained(self) -> str:
+        """``-wm-N`` when the world models train other steps than the default's (``runs/vt-wm-4000``: other
+        runs, so a finished run is never resumed under another learning-rate schedule, and other results),
+        else ""."""
+        steps = self.cfg.wm_steps
+        return f"-wm-{steps}" if steps != StudyConfig.wm_steps else ""
+
+    @property
+    def rollouts(self) -> Path:
+        """The rollouts stage's report (``rollouts-wm-N.json`` for models of other steps, see :attr:`trained`)."""
+        return self.reports / f"rollouts{self.trained}.json"
 
     @property
     def continued(self) -> str:
@@ -128,7 +141,9 @@ class Study:
         """The stage's name in ``stages.json``: the stages that plan (and the report) carry the planning
         options (``plan-hand-goal-constant``), so runs of other options in the same folder keep their own
         times; the stages they share (record ... rollouts) count once."""
-        return f"{stage}{self.options}" if stage in OPTION_STAGES else stage
+        if stage in OPTION_STAGES:
+            return f"{stage}{self.options}"
+        return f"{stage}{self.trained}" if stage in ("train", "rollouts") else stage
 
     def timings(self) -> dict[str, float]:
         """This study's stage times [s] (its options' own planning stages), by stage name."""
@@ -235,15 +250,16 @@ class Study:
 
     def stage_train(self) -> bool:
         roots = [self.data(t) for t in self.cfg.tasks]
-        did = [self._train(n, roots, n == "vt", self.cfg.wm_steps) for n in ("vt", "v") if n in self.cfg.planners]
+        names = [n for n in ("vt", "v") if n in self.cfg.planners]
+        did = [self._train(n + self.trained, roots, n == "vt", self.cfg.wm_steps) for n in names]
         return any(did)
 
     def stage_rollouts(self) -> bool:
         from vtdata.eval.report import model_names
         from vtdata.eval.rollouts import RolloutEvalConfig, evaluate_rollouts
 
-        path = self.reports / "rollouts.json"
-        ckpts = [self.run_dir(n) / "ckpt.pt" for n in ("vt", "v") if n in self.cfg.planners]
+        path = self.rollouts
+        ckpts = [self.run_dir(n + self.trained) / "ckpt.pt" for n in ("vt", "v") if n in self.cfg.planners]
         if path.is_file() or not ckpts:
             return False
         report = evaluate_rollouts(ckpts, model_names(ckpts), None, RolloutEvalConfig())
@@ -261,7 +277,7 @@ class Study:
         cost = "latent+touch" if self.cfg.touch_cost and planner in FEELING else "latent"
         cfg = self.cfg.plan_eval_config(task, cost)
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
-        spec = planner if planner in REFERENCES else str(self.run_dir(planner + run_suffix) / "ckpt.pt")
+        spec = planner if planner in REFERENCES else str(self.run_dir(planner + self.trained + run_suffix) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
         dataset = roots if planner in REFERENCES else None
         result = evaluate_plans(spec, cfg, dataset, self.progress, log=log)
@@ -286,8 +302,8 @@ class Study:
         suffix = f"+{task}{self.continued}"  # runs/vt+rack_plate
         for name in ("vt", "v"):
             if name in self.cfg.planners:
-                base = self.run_dir(name) / "ckpt.pt"
-                did = self._train(f"{name}{suffix}", roots, name == "vt", steps, init_from=base) or did
+                base = self.run_dir(name + self.trained) / "ckpt.pt"
+                did = self._train(f"{name}{self.trained}{suffix}", roots, name == "vt", steps, init_from=base) or did
         for planner in sorted(self.cfg.planners, key=COST_ORDER.index):
             did = self._plan(task, planner, suffix) or did
         return did

@@ -43,7 +43,8 @@ class StudyConfig:
             settings at their defaults; 0: no refinement, the paper's way).
         ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
             first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
-        wm_steps: Optimizer steps of each world model.
+        wm_steps: Optimizer steps of each world model (another number than the default names its own runs and
+            results: ``runs/vt-wm-N``, ``wm-N``).
         continue_steps: Further steps when training continues with the held-out task's demonstrations
             (another number than the default names its own held-out runs and results: ``continue-N``).
         batch_size: World-model windows per step.
@@ -188,7 +189,7 @@ class StudyConfig:
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
-    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|continue)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|continue)-[0-9]+(?=-|$)"
     r"|(?:objects|place|redemo)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 

@@ -237,7 +237,7 @@ def write_study_report(study: Study) -> Path:
     text += ["## Imagination against copy-last", "On validation episodes (context 1): L1 of the imagined vision latents, "
              "the copy-last baseline's, and how much shuffling the actions across samples moves the imagination "
              "(relative to the true change).", "", _imagination_table(study)]  # fmt: skip
-    rollouts = _load(out / "rollouts.json")
+    rollouts = _load(study.rollouts)
     if rollouts:
         text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]
     report: dict = {"config": {k: str(v) for k, v in vars(cfg).items()}, "timings": timings, "ranking": ranking}
