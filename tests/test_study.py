@@ -408,3 +408,26 @@ def test_every_recording_of_a_study_takes_the_settings_of_its_first(tmp_path, mo
     recorded.clear()
     assert study._record("push", 40)
     assert seen[-1] == ("push", None)  # nothing recorded yet: the defaults
+
+
+def test_the_rollouts_stage_adds_a_model_trained_by_a_later_command(tmp_path, monkeypatch):
+    """``--planners vt`` then ``--planners v``: the second run scores both models (the first's report does
+    not count as done for a model it lacks); a third finds both and does nothing."""
+    import vtdata.eval.rollouts
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import StudyConfig
+
+    calls = []
+
+    def evaluate(ckpts, names, tracker, cfg):
+        calls.append(list(names))
+        return {"per_task": {"push": {"models": {n: {} for n in names}}}}
+
+    monkeypatch.setattr(vtdata.eval.rollouts, "evaluate_rollouts", evaluate)
+    first = Study(StudyConfig(out=tmp_path, planners=("vt", "copy-last"), wm_steps=4000), progress=False)
+    assert first.stage_rollouts() and calls == [["vt-wm-4000"]]
+    assert not first.stage_rollouts()  # done
+    later = Study(StudyConfig(out=tmp_path, planners=("v",), wm_steps=4000), progress=False)
+    assert later.stage_rollouts() and calls[-1] == ["vt-wm-4000", "v-wm-4000"]
+    assert not later.stage_rollouts() and len(calls) == 2
+    assert json.loads(later.rollouts.read_text())["per_task"]["push"]["models"].keys() == {"vt-wm-4000", "v-wm-4000"}

@@ -259,10 +259,15 @@ class Study:
         from vtdata.eval.rollouts import RolloutEvalConfig, evaluate_rollouts
 
         path = self.rollouts
-        ckpts = [self.run_dir(n + self.trained) / "ckpt.pt" for n in ("vt", "v") if n in self.cfg.planners]
-        if path.is_file() or not ckpts:
+        done = set()  # the models a report from an earlier run of the stage (other planners) has
+        if path.is_file():
+            done = {m for r in json.loads(path.read_text()).get("per_task", {}).values() for m in r.get("models", {})}
+        wanted = [n for n in ("vt", "v") if n in self.cfg.planners or n + self.trained in done]
+        ckpts = [self.run_dir(n + self.trained) / "ckpt.pt" for n in wanted]
+        if not ckpts or set(model_names(ckpts)) <= done:
             return False
         report = evaluate_rollouts(ckpts, model_names(ckpts), None, RolloutEvalConfig())
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=2, default=float))
         return True
 
