@@ -140,7 +140,8 @@ class Study:
     def timing_key(self, stage: str) -> str:
         """The stage's name in ``stages.json``: the stages that plan (and the report) carry the planning
         options (``plan-hand-goal-constant``), so runs of other options in the same folder keep their own
-        times; the stages they share (record ... rollouts) count once."""
+        times; ``train`` and ``rollouts`` carry the training's steps where not the default's (``train-wm-4000``);
+        the stages every option shares (record ... ranking) count once."""
         if stage in OPTION_STAGES:
             return f"{stage}{self.options}"
         return f"{stage}{self.trained}" if stage in ("train", "rollouts") else stage
