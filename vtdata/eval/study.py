@@ -56,6 +56,11 @@ class Study:
     def run_dir(self, name: str) -> Path:
         return self.out / "runs" / name
 
+    def run_name(self, model: str, suffix: str = "") -> str:
+        """The run folder's name of ``model`` (vt, v) trained by this study: ``vt``, ``vt-wm-4000`` (see
+        :attr:`trained`), with the held-out training's ``suffix`` (``vt+rack_plate``)."""
+        return f"{model}{self.trained}{suffix}"
+
     @property
     def reports(self) -> Path:
         return self.out / "reports"
@@ -252,7 +257,7 @@ class Study:
     def stage_train(self) -> bool:
         roots = [self.data(t) for t in self.cfg.tasks]
         names = [n for n in ("vt", "v") if n in self.cfg.planners]
-        did = [self._train(n + self.trained, roots, n == "vt", self.cfg.wm_steps) for n in names]
+        did = [self._train(self.run_name(n), roots, n == "vt", self.cfg.wm_steps) for n in names]
         return any(did)
 
     def stage_rollouts(self) -> bool:
@@ -263,11 +268,12 @@ class Study:
         done = set()  # the models a report from an earlier run of the stage (other planners) has
         if path.is_file():
             done = {m for r in json.loads(path.read_text()).get("per_task", {}).values() for m in r.get("models", {})}
-        wanted = [n for n in ("vt", "v") if n in self.cfg.planners or n + self.trained in done]
-        ckpts = [self.run_dir(n + self.trained) / "ckpt.pt" for n in wanted]
-        if not ckpts or set(model_names(ckpts)) <= done:
+        wanted = [n for n in ("vt", "v") if n in self.cfg.planners or self.run_name(n) in done]
+        ckpts = [self.run_dir(self.run_name(n)) / "ckpt.pt" for n in wanted]
+        names = model_names(ckpts)
+        if not ckpts or set(names) <= done:
             return False
-        report = evaluate_rollouts(ckpts, model_names(ckpts), None, RolloutEvalConfig())
+        report = evaluate_rollouts(ckpts, names, None, RolloutEvalConfig())
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=2, default=float))
         return True
@@ -283,7 +289,7 @@ class Study:
         cost = "latent+touch" if self.cfg.touch_cost and planner in FEELING else "latent"
         cfg = self.cfg.plan_eval_config(task, cost)
         roots = [self.data(t) for t in self.cfg.tasks] + ([self.data(task)] if task not in self.cfg.tasks else [])
-        spec = planner if planner in REFERENCES else str(self.run_dir(planner + self.trained + run_suffix) / "ckpt.pt")
+        spec = planner if planner in REFERENCES else str(self.run_dir(self.run_name(planner, run_suffix)) / "ckpt.pt")
         log = path.with_suffix(".trials.jsonl")  # a study killed mid-task keeps its finished trials
         dataset = roots if planner in REFERENCES else None
         result = evaluate_plans(spec, cfg, dataset, self.progress, log=log)
@@ -308,8 +314,8 @@ class Study:
         suffix = f"+{task}{self.continued}"  # runs/vt+rack_plate
         for name in ("vt", "v"):
             if name in self.cfg.planners:
-                base = self.run_dir(name + self.trained) / "ckpt.pt"
-                did = self._train(f"{name}{self.trained}{suffix}", roots, name == "vt", steps, init_from=base) or did
+                base = self.run_dir(self.run_name(name)) / "ckpt.pt"
+                did = self._train(self.run_name(name, suffix), roots, name == "vt", steps, init_from=base) or did
         for planner in sorted(self.cfg.planners, key=COST_ORDER.index):
             did = self._plan(task, planner, suffix) or did
         return did
