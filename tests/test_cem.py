@@ -273,3 +273,21 @@ def test_a_touch_cost_finds_the_plan_whose_imagined_touch_matches_the_goal():
     blind_rollout = lambda c: (rollout(c)[0], None)  # noqa: E731  # a vision-only model's rollout
     with pytest.raises(CEMError, match="imagines no touch"):
         latent_touch_goal_cost(blind_rollout, scene, goal_touch, scale)(torch.zeros(1, 3, PLAN_DIM))
+
+
+@pytest.mark.parametrize("hand_init", ["zero", "goal"])
+def test_draw_is_cems_first_iteration(hand_init):
+    """What eval-ranking ranks is what CEM samples first: the same seed, mean, spread, clip and hand."""
+    from vtwm.cem import draw, initial_distribution
+
+    cfg = CEMConfig(population=9, iterations=1, horizon=4, seed=3, hand_init=hand_init, hand_constant=True,
+                    noise_beta=1.0, init_std=2.0, bound=1.5)  # fmt: skip
+    init = cfg.initial_mean(7, 0.9)
+    seen = []
+    cem(lambda x: seen.append(x.clone()) or x.square().sum((1, 2)), 7, cfg, init)
+    mean, std = initial_distribution(cfg, 7, init)
+    drawn = draw(mean, std, cfg, torch.Generator().manual_seed(3))
+    assert torch.equal(drawn, seen[0])
+    assert drawn.abs().max() <= 1.5 and (drawn[..., -1] == drawn[:, :1, -1]).all()  # clipped; one hand per plan
+    if hand_init == "goal":
+        assert torch.allclose(drawn[..., -1], torch.tensor(2 * 0.9 - 1))  # the goal's hand, not searched

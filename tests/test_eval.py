@@ -472,6 +472,42 @@ def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
         assert near_row["latent_pick_m"] >= near_row["best_privileged_m"] >= 0
 
 
+@pytest.mark.parametrize("wrist_weight", [0.0, 1e6])
+def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_path, wrist_weight):
+    out = tmp_path / "ranking.json"
+    argv = ["eval-ranking", "--task", "push", "--checkpoint", str(runs["vt"]), str(runs["v"]), "--out", str(out)]
+    small = ["--trials", "2", "--population", "6", "--horizon", "2", "--near-goal", "0.25"]
+    assert cli_main([*argv, *small, "--wrist-weight", str(wrist_weight)]) == 0
+    report = json.loads(out.read_text())
+    assert report["task"] == "push" and report["wrist_weight"] == wrist_weight
+    planners = {"vt", "v", "oracle", "wrist only", "random", "best"}
+    assert set(report["summary"]) == {"draw", "near"} and set(report["summary"]["draw"]) == planners
+    rows = report["rows"]
+    groups: dict[tuple, dict] = {}
+    for r in rows:
+        groups.setdefault((r["seed"], r["subgoal"], r["kind"]), {})[r["planner"]] = r
+    assert {s for s, _, _ in groups} == {10000, 10001} and len(rows) == 6 * len(groups)
+    for group in groups.values():
+        assert set(group) == planners
+        best, mean = group["best"]["pick_m"], group["random"]["pick_m"]
+        assert 0 <= best <= mean
+        for name in ("vt", "v", "oracle", "wrist only"):
+            assert group[name]["pick_m"] >= best and group[name]["image_pick_m"] >= best  # picks among the same
+            rho = group[name]["spearman_privileged"]
+            assert rho != rho or -1.0 <= rho <= 1.0  # nan where a cost is constant
+        assert group["oracle"]["spearman_oracle"] == 1.0
+        for name in ("vt", "v"):
+            assert -1.0 <= group[name]["spearman_oracle"] <= 1.0
+            if wrist_weight == 0:  # the planner's whole cost is its image term
+                assert group[name]["pick_m"] == group[name]["image_pick_m"]
+            else:  # a wrist term this heavy decides alone: every planner picks the wrist term's candidate
+                assert group[name]["pick_m"] == group["wrist only"]["pick_m"]
+    near = [g["random"]["pick_m"] for (_, _, kind), g in groups.items() if kind == "near"]
+    far = [g["random"]["pick_m"] for (_, _, kind), g in groups.items() if kind == "draw"]
+    assert np.mean(near) < np.mean(far)  # candidates around the subgoal end nearer it
+    assert "Spearman vs oracle latent" in out.with_suffix(".md").read_text()
+
+
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):
     out = tmp_path / "rollouts.json"
     rrd = tmp_path / "rollouts.rrd"

@@ -145,6 +145,32 @@ def colored_noise(beta: float, shape: tuple[int, ...], generator: torch.Generato
     return series.transpose(-1, -2).to(torch.float32).contiguous()
 
 
+def initial_distribution(
+    config: CEMConfig, dim: int, init_mean: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """CEM's first sampling mean and std, each ``(H, dim)``: ``init_mean`` (None: zeros) and
+    ``config.init_std`` everywhere but the hand entry under ``hand_init="goal"`` (std 0: not searched)."""
+    shape = (config.horizon, dim)
+    if init_mean is not None and tuple(init_mean.shape) != shape:
+        raise CEMError(f"init_mean must have shape {shape}, got {tuple(init_mean.shape)}")
+    mean = init_mean.clone().float() if init_mean is not None else torch.zeros(shape)
+    std = torch.full(shape, config.init_std)
+    if config.hand_init == "goal":
+        std[:, -1] = 0.0
+    return mean, std
+
+
+def draw(mean: torch.Tensor, std: torch.Tensor, config: CEMConfig, generator: torch.Generator) -> torch.Tensor:
+    """One iteration's ``config.population`` candidates ``(P, H, dim)`` around ``mean`` ``(H, dim)`` with
+    ``std``: ``config.noise_beta``'s noise, clipped to ``config.bound``, the hand entry (the last) held
+    from the first step under ``hand_constant``."""
+    noise = colored_noise(config.noise_beta, (config.population, *mean.shape), generator)  # (P, H, dim)
+    samples = (mean + std * noise).clamp(-config.bound, config.bound)  # (P, H, dim)
+    if config.hand_constant:
+        samples[..., -1] = samples[:, :1, -1]  # (P, 1) over every step
+    return samples
+
+
 def cem(
     cost: Callable[[torch.Tensor], torch.Tensor], dim: int, config: CEMConfig, init_mean: torch.Tensor | None = None
 ) -> CEMResult:
@@ -157,20 +183,11 @@ def cem(
         init_mean: Initial sampling mean ``(H, dim)`` (None: zeros).
     """
     g = torch.Generator().manual_seed(config.seed)
-    shape = (config.horizon, dim)
-    if init_mean is not None and tuple(init_mean.shape) != shape:
-        raise CEMError(f"init_mean must have shape {shape}, got {tuple(init_mean.shape)}")
-    mean = init_mean.clone().float() if init_mean is not None else torch.zeros(shape)
-    std = torch.full(shape, config.init_std)
+    mean, std = initial_distribution(config, dim, init_mean)
     fixed_hand = config.hand_init == "goal"  # the hand entry stays at its initial mean
-    if fixed_hand:
-        std[:, -1] = 0.0
     best, best_cost, history = mean.clone(), math.inf, []
     for _ in range(config.iterations):
-        noise = colored_noise(config.noise_beta, (config.population, *shape), g)  # (P, H, dim)
-        samples = (mean + std * noise).clamp(-config.bound, config.bound)  # (P, H, dim)
-        if config.hand_constant:
-            samples[..., -1] = samples[:, :1, -1]  # (P, 1) over every step
+        samples = draw(mean, std, config, g)  # (P, H, dim)
         costs = cost(samples).detach().float().cpu()
         if costs.shape != (config.population,):
             raise CEMError(f"cost must return ({config.population},) values, got {tuple(costs.shape)}")

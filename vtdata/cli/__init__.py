@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-wm": ("train_wm", "train the world model"),
     "eval-plan": ("eval_plan", "plan with world models in the simulator and report success rates"),
     "eval-policy": ("eval_policy", "run LeRobot policies in the simulator and report success rates"),
+    "eval-ranking": ("eval_ranking", "rank CEM candidates in world models' imagination against the simulator"),
     "eval-rollouts": ("eval_rollouts", "score imagined rollouts: object permanence and causal compliance"),
     "study": ("study", "run the CPU-scale planning study end to end (resumable)"),
 }

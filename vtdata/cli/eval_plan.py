@@ -31,6 +31,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         help="the training dataset(s) (default: those the checkpoint names; the reference planners need it)",
     )
+    add_plan_settings(parser)
+    parser.add_argument(
+        "--view", action="store_true", help="log each trial's first plan, imagined vs executed, to Rerun"
+    )
+    parser.add_argument("--save", type=Path, help="with --view: write the recording to this .rrd file")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the trials an earlier run with the same OUT and settings finished (each trial is kept in "
+        "OUT's folder as OUT-stem.TASK.NAME.trials.jsonl as it finishes, until the report is written)",
+    )
+    parser.set_defaults(run=run)
+
+
+def add_plan_settings(parser: argparse.ArgumentParser) -> None:
+    """The evaluation's settings (:class:`PlanEvalConfig`, CEM's) and ``--goal-dataset``: eval-plan's and
+    eval-ranking's."""
     add_fields(parser, PlanEvalConfig, skip=("task", "goal_dataset", "cem"))
     parser.add_argument(
         "--goal-dataset",
@@ -53,17 +70,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             "hand_constant",
         ],
     )
-    parser.add_argument(
-        "--view", action="store_true", help="log each trial's first plan, imagined vs executed, to Rerun"
-    )
-    parser.add_argument("--save", type=Path, help="with --view: write the recording to this .rrd file")
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help="keep the trials an earlier run with the same OUT and settings finished (each trial is kept in "
-        "OUT's folder as OUT-stem.TASK.NAME.trials.jsonl as it finishes, until the report is written)",
-    )
-    parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
