@@ -18,7 +18,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "--held-out-episodes", "1", "--encoder-steps", "10", "--objective", "objects", "--wm-steps", "6",
         "--continue-steps", "3", "--batch-size", "2", "--val-fraction", "0.5", "--trials", "1",
         "--population", "6", "--iterations", "1", "--horizon", "2", "--threads", "1",
-        "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48",
+        "--encoder-candidates", "2", "--ranking-seeds", "1", "--scene-hw", "32", "48", "--plan-ranking-trials", "1",
     ]  # fmt: skip
     assert cli_main(argv) == 0
     # CEM's sizes and the training's steps, not the paper's, name the runs and the planning results
@@ -32,8 +32,12 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
     assert (out / "reports" / "rollouts-wm-6.json").is_file()
     report = (out / "reports" / f"report{sizes}.md").read_text()
     for section in ("## Data", "Does the latent cost rank states", "Imagination against copy-last",
-                    "Planning on the training tasks", "Planning on the held-out push"):  # fmt: skip
+                    "Planning on the training tasks", "Planning on the held-out push",
+                    "Can the models choose between CEM's candidates"):  # fmt: skip
         assert section in report
+    choices = json.loads((out / "reports" / f"plan_ranking{sizes}" / "press_button.json").read_text())
+    assert set(choices["checkpoints"]) == {"vt-wm-6", "v-wm-6"} and choices["trials"] == 1
+    assert {"vt-wm-6", "v-wm-6", "oracle", "wrist only"} <= set(choices["summary"]["draw"])
     settings = next(line for line in report.splitlines() if line.startswith("Settings: "))
     assert "episodes=2" in settings and not any(f"{k}=" in settings for k in ("planners", "workers", "threads"))
     ranking = json.loads((out / "reports" / "ranking.json").read_text())
@@ -53,6 +57,7 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
         "encode",
         "train-wm-6",
         "rollouts-wm-6",
+        f"plan_ranking{sizes}",
         f"plan{sizes}",
         f"held_out{sizes}",
         f"report{sizes}",

@@ -7,7 +7,8 @@ kill between stages; a stage cut short redoes only its unfinished part):
 2. ``encoders``: one pair of offline encoders on all of them; ``encode``: each dataset's latent cache;
 3. ``ranking``: whether the scene encoder's latent distance ranks states by object distance;
 4. ``train``: a tiny VT-WM and a tiny V-WM on all training tasks (``imagination.json`` beside each);
-5. ``rollouts``: ``eval-rollouts`` of both;
+5. ``rollouts``: ``eval-rollouts`` of both; ``plan_ranking``: CEM's first candidates ranked in their
+   imagination against the simulator under the planning options (``eval-ranking``, one file per task);
 6. ``plan``: ``eval-plan`` under the paper's protocol on every training task, for the oracle, both
    models and the copy-last floor (one file per task and planner);
 7. ``held_out``: the held-out task recorded, training continued from both models with it added, and
@@ -127,6 +128,12 @@ class Study:
         results of planning with them are other ones), else ""."""
         steps = self.cfg.continue_steps
         return f"-continue-{steps}" if steps != StudyConfig.continue_steps else ""
+
+    @property
+    def plan_ranking(self) -> Path:
+        """Where the plan_ranking stage keeps its reports, one per task (under the planning options, as
+        :attr:`plans`)."""
+        return self.reports / f"plan_ranking{self.options}"
 
     @property
     def plans(self) -> Path:
@@ -277,6 +284,29 @@ class Study:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=2, default=float))
         return True
+
+    def stage_plan_ranking(self) -> bool:
+        import dataclasses
+
+        from vtdata.eval.plan_ranking import rank_plans
+        from vtdata.eval.report import model_names
+
+        trials = self.cfg.plan_ranking_trials
+        ckpts = [self.run_dir(self.run_name(n)) / "ckpt.pt" for n in ("vt", "v") if n in self.cfg.planners]
+        ckpts = [c for c in ckpts if c.is_file()]
+        if not trials or not ckpts:
+            return False
+        did = False
+        for task in self.cfg.tasks:
+            path = self.plan_ranking / f"{task}.json"
+            if path.is_file() and set(model_names(ckpts)) <= set(json.loads(path.read_text())["checkpoints"]):
+                continue
+            cfg = dataclasses.replace(self.cfg.plan_eval_config(task), trials=trials)
+            report = rank_plans([str(c) for c in ckpts], cfg, None, NEAR_GOAL, self.progress)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(report, indent=2, default=float))
+            did = True
+        return did
 
     def _plan(self, task: str, planner: str, run_suffix: str = "") -> bool:
         from vtdata.eval.planners import REFERENCES

@@ -15,9 +15,9 @@ if TYPE_CHECKING:
 
 HAND_INITS = ("zero", "hold", "goal")  # the CLI's choices, as vtwm.cem.HAND_INITS (not imported here: torch)
 ACTION_SCALES = ("shared", "task")  # the CLI's choices, as vtdata.eval.plan_config.ACTION_SCALES
-STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan", "held_out", "report")
+STAGES = ("record", "encoders", "encode", "ranking", "train", "rollouts", "plan_ranking", "plan", "held_out", "report")
 PLANNERS = ("oracle", "vt", "v", "copy-last")
-OPTION_STAGES = ("plan", "held_out", "report")  # what they do depends on the planning options
+OPTION_STAGES = ("plan_ranking", "plan", "held_out", "report")  # what they do depends on the planning options
 
 
 @dataclass
@@ -43,6 +43,9 @@ class StudyConfig:
             settings at their defaults; 0: no refinement, the paper's way).
         ranking_seeds: Trial seeds (from 10000) over which the ranking stage also ranks the oracle's
             first CEM candidates by their latent cost (``candidate_ranking``; 0: not measured).
+        plan_ranking_trials: Trial seeds (from 10000, the plan stage's first) over which the
+            plan_ranking stage ranks CEM's first candidates in each world model's imagination against
+            the simulator under the planning options (``vtdata eval-ranking``; 0: not measured).
         wm_steps: Optimizer steps of each world model (another number than the default names its own runs and
             results: ``runs/vt-wm-N``, ``wm-N``).
         continue_steps: Further steps when training continues with the held-out task's demonstrations
@@ -105,6 +108,7 @@ class StudyConfig:
     encoder_candidates: int = 6
     encoder_planner_states: int = 0
     ranking_seeds: int = 4
+    plan_ranking_trials: int = 10
     wm_steps: int = 2000
     continue_steps: int = 500
     batch_size: int = 16
@@ -149,10 +153,11 @@ class StudyConfig:
 
         if self.objective not in OBJECTIVES:
             raise VtdataError(f"Unknown objective {self.objective!r}. Valid: {', '.join(OBJECTIVES)}")
-        if min(self.encoder_candidates, self.ranking_seeds, self.encoder_planner_states) < 0:
+        if min(self.encoder_candidates, self.ranking_seeds, self.encoder_planner_states, self.plan_ranking_trials) < 0:
             raise VtdataError(
-                f"encoder_candidates, encoder_planner_states and ranking_seeds must be >= 0, got "
-                f"{self.encoder_candidates}, {self.encoder_planner_states} and {self.ranking_seeds}"
+                f"encoder_candidates, encoder_planner_states, ranking_seeds and plan_ranking_trials must be >= 0, "
+                f"got {self.encoder_candidates}, {self.encoder_planner_states}, {self.ranking_seeds} and "
+                f"{self.plan_ranking_trials}"
             )
         if self.encoder_planner_states and self.objective != "metric":
             raise VtdataError(

@@ -241,6 +241,18 @@ def write_study_report(study: Study) -> Path:
     if rollouts:
         text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]
     report: dict = {"config": {k: str(v) for k, v in vars(cfg).items()}, "timings": timings, "ranking": ranking}
+    choices = [r for t in cfg.tasks if (r := _load(study.plan_ranking / f"{t}.json")) is not None]
+    if choices:
+        from vtdata.eval.plan_ranking import ranking_markdown
+
+        text += ["## Can the models choose between CEM's candidates? (eval-ranking)", "Per trial seed and subgoal, "
+                 "CEM's first candidates drawn as the planner draws them, from the demonstrator's state as the "
+                 "subgoal's planning begins (`draw`) and around the subgoal (`near`, a quarter of the spread), run "
+                 "in the simulator and imagined by each model: the Spearman correlation of the imagined latent cost "
+                 "with the true one (the oracle's) and with the privileged distance, and how far the picked "
+                 "candidate ends from the subgoal, by the image term and by the whole cost (the wrist term alone "
+                 "is copy-last's pick).", "", ranking_markdown(choices)]  # fmt: skip
+        report["plan_ranking"] = {r["task"]: r["summary"] for r in choices}
     suffix = study.options  # "" under the paper's planning options
     options = f", options {suffix[1:]}" if suffix else ""
     for title, tasks, key in (
