@@ -506,6 +506,12 @@ def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_p
     far = [g["random"]["pick_m"] for (_, _, kind), g in groups.items() if kind == "draw"]
     assert np.mean(near) < np.mean(far)  # candidates around the subgoal end nearer it
     assert "Spearman vs oracle latent" in out.with_suffix(".md").read_text()
+    picks = report["picks_by_wrist_weight"]["draw"]  # the kept costs weighed afresh give the same picks
+    draws = [g for (_, _, kind), g in groups.items() if kind == "draw"]
+    assert picks["vt"]["0"] == pytest.approx(np.mean([g["vt"]["image_pick_m"] for g in draws]))
+    assert picks["wrist only"]["any"] == pytest.approx(np.mean([g["wrist only"]["pick_m"] for g in draws]))
+    assert picks["best"]["any"] == pytest.approx(np.mean([g["best"]["pick_m"] for g in draws]))
+    assert picks["vt"]["10"] >= picks["best"]["any"]
 
 
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):

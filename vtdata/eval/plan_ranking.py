@@ -51,6 +51,7 @@ logger = logging.getLogger(__name__)
 
 KINDS = ("draw", "near")  # candidates from where the subgoal's planning begins; around the subgoal itself
 REFERENCES = ("oracle", "wrist only", "random", "best")
+WEIGHTS = (0.0, 0.3, 1.0, 3.0, 10.0)  # wrist weights the picks are also reported at (from the kept costs)
 
 
 @dataclasses.dataclass
@@ -114,6 +115,7 @@ def rank_plans(
     palm = oracle.env.model.site(PALM_SITE).id
     unit = math.radians(cfg.wrist_angle_unit)
     rows: list[dict] = []
+    candidates: list[dict] = []  # per seed, subgoal and kind: every candidate's costs, to weigh them afresh
 
     def score(
         state: SimState, milestone: Milestone, spread: float, seed: int, kind: str, index: int, trial: int
@@ -155,6 +157,8 @@ def rank_plans(
             obs = Observation(vision[None], None if touch is None else touch[None], torch.zeros(0, scale.chunk, 8))
             with torch.no_grad():
                 costs[m.name] = m.planner.batched_cost(obs, goal)(plans).numpy()
+        candidates.append({**base, "privileged": privileged.tolist(), "wrist": wrist_term.tolist(),
+                           "image": {k: v.tolist() for k, v in costs.items()}})  # fmt: skip
         for name, image in costs.items():
             whole = image + cfg.wrist_weight * wrist_term
             rows.append({**base, "planner": name,
@@ -189,7 +193,33 @@ def rank_plans(
     return {"task": cfg.task, "checkpoints": dict(zip(names, checkpoints, strict=True)), "dataset": str(root),
             "trials": cfg.trials, "seed": cfg.seed, "near_goal": near_goal, "wrist_weight": cfg.wrist_weight,
             "population": cfg.cem.population, "summary": summarize(rows, [*names, *REFERENCES]),
-            "rows": rows}  # fmt: skip
+            "picks_by_wrist_weight": picks_by_weight(candidates), "rows": rows,
+            "candidates": candidates}  # fmt: skip
+
+
+def picks_by_weight(candidates: list[dict], weights: tuple[float, ...] = WEIGHTS) -> dict:
+    """Per kind of candidates, planner and wrist weight ``w`` (as text): the mean privileged distance [m]
+    of the candidate that ``image + w * wrist`` picks, over the seeds and subgoals in ``candidates``
+    (see :func:`rank_plans`), beside the wrist term's own pick (``wrist only``) and the best candidate's:
+    the wrist weight at which a model's image term helps, or hurts, without running a trial."""
+    out: dict[str, dict] = {}
+    for kind in KINDS:
+        mine = [c for c in candidates if c["kind"] == kind]
+        if not mine:
+            continue
+        table: dict[str, dict[str, float]] = {}
+        for name in mine[0]["image"]:
+            table[name] = {}
+            for w in weights:
+                picks = []
+                for c in mine:
+                    whole = np.asarray(c["image"][name]) + w * np.asarray(c["wrist"])
+                    picks.append(c["privileged"][int(np.argmin(whole))])
+                table[name][f"{w:g}"] = float(np.mean(picks))
+        table["wrist only"] = {"any": float(np.mean([c["privileged"][int(np.argmin(c["wrist"]))] for c in mine]))}
+        table["best"] = {"any": float(np.mean([min(c["privileged"]) for c in mine]))}
+        out[kind] = table
+    return out
 
 
 def summarize(rows: list[dict], planners: list[str]) -> dict:
@@ -228,6 +258,19 @@ def ranking_markdown(reports: list[dict]) -> str:
                 lines.append([report["task"], kind, name, f(s["spearman_oracle"]), f(s["spearman_privileged"]),
                               f(s["image_pick_m"], 100, 1), f(s["pick_m"], 100, 1), str(s["rows"])])  # fmt: skip
     weight = reports[0]["wrist_weight"] if reports else 0.0
+    by_weight = []
+    for report in reports:
+        for kind, table in report.get("picks_by_wrist_weight", {}).items():
+            refs = f"wrist only {f(table['wrist only']['any'], 100, 1)}, best {f(table['best']['any'], 100, 1)}"
+            for name, picks in table.items():
+                if name not in ("wrist only", "best"):
+                    by_weight.append([report["task"], kind, name, *(f(v, 100, 1) for v in picks.values()), refs])
     header = ["task", "candidates", "planner", "Spearman vs oracle latent", "Spearman vs privileged", "pick, image term [cm]",
               f"pick, image + wrist x{weight:g} [cm]", "n"]  # fmt: skip
-    return markdown_table(header, lines)
+    text = markdown_table(header, lines)
+    if by_weight:
+        weights = next(iter(next(iter(reports[0]["picks_by_wrist_weight"].values())).values()))
+        text += "\nPicked candidate's distance to the subgoal [cm] by the wrist weight of the cost:\n\n"
+        text += markdown_table(["task", "candidates", "planner", *(f"w = {w}" for w in weights), "references [cm]"],
+                               by_weight)  # fmt: skip
+    return text
