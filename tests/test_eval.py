@@ -512,6 +512,9 @@ def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_p
     assert picks["wrist only"]["any"] == pytest.approx(np.mean([g["wrist only"]["pick_m"] for g in draws]))
     assert picks["best"]["any"] == pytest.approx(np.mean([g["best"]["pick_m"] for g in draws]))
     assert picks["vt"]["10"] >= picks["best"]["any"]
+    moved = report["object_picks_by_wrist_weight"]["draw"]  # the objects' share of the same picks
+    for name in ("vt", "v", "oracle"):
+        assert 0 <= moved[name]["1"] <= picks[name]["1"] and moved[name]["1"] >= moved["best"]["any"]
 
 
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):

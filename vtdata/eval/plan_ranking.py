@@ -41,7 +41,15 @@ from vtdata.errors import VtdataError
 from vtdata.eval.encoders import spearman
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
 from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
-from vtdata.eval.planners import Goal, Observation, OraclePlanner, Planner, hand_moves, state_distance
+from vtdata.eval.planners import (
+    Goal,
+    Observation,
+    OraclePlanner,
+    Planner,
+    hand_moves,
+    object_positions,
+    state_distance,
+)
 from vtdata.eval.report import markdown_table, model_names
 from vtdata.eval.trials import action_scale
 from vtwm.cem import PLAN_DIM, draw, initial_distribution
@@ -130,11 +138,13 @@ def rank_plans(
         with torch.no_grad():
             true_cost = oracle.batched_cost(Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot()), goal)
             real = true_cost(plans).numpy()  # (P,)
-        ended = []
+        ended, moved = [], []
         for p in range(len(plans)):  # the batch keeps every candidate's end state
             oracle.batch.load(p)
             wrist_now = oracle.env.data.site_xpos[palm]
-            ended.append(state_distance(wrist_now, oracle.env.task.environment_state(oracle.env.data), goal))
+            env_state = oracle.env.task.environment_state(oracle.env.data)
+            ended.append(state_distance(wrist_now, env_state, goal))
+            moved.append(float(np.linalg.norm(object_positions(env_state) - goal.objects, axis=1).sum()))
         privileged = np.asarray(ended)
         start = (frame.wrist_pos.astype(np.float64), frame.wrist_quat.astype(np.float64))
         assert goal.wrist_quat is not None
@@ -157,7 +167,7 @@ def rank_plans(
             obs = Observation(vision[None], None if touch is None else touch[None], torch.zeros(0, scale.chunk, 8))
             with torch.no_grad():
                 costs[m.name] = m.planner.batched_cost(obs, goal)(plans).numpy()
-        candidates.append({**base, "privileged": privileged.tolist(), "wrist": wrist_term.tolist(),
+        candidates.append({**base, "privileged": privileged.tolist(), "objects": moved, "wrist": wrist_term.tolist(),
                            "image": {k: v.tolist() for k, v in costs.items()}})  # fmt: skip
         for name, image in costs.items():
             whole = image + cfg.wrist_weight * wrist_term
@@ -193,15 +203,17 @@ def rank_plans(
     return {"task": cfg.task, "checkpoints": dict(zip(names, checkpoints, strict=True)), "dataset": str(root),
             "trials": cfg.trials, "seed": cfg.seed, "near_goal": near_goal, "wrist_weight": cfg.wrist_weight,
             "population": cfg.cem.population, "summary": summarize(rows, [*names, *REFERENCES]),
-            "picks_by_wrist_weight": picks_by_weight(candidates), "rows": rows,
+            "picks_by_wrist_weight": picks_by_weight(candidates),
+            "object_picks_by_wrist_weight": picks_by_weight(candidates, key="objects"), "rows": rows,
             "candidates": candidates}  # fmt: skip
 
 
-def picks_by_weight(candidates: list[dict], weights: tuple[float, ...] = WEIGHTS) -> dict:
-    """Per kind of candidates, planner and wrist weight ``w`` (as text): the mean privileged distance [m]
-    of the candidate that ``image + w * wrist`` picks, over the seeds and subgoals in ``candidates``
-    (see :func:`rank_plans`), beside the wrist term's own pick (``wrist only``) and the best candidate's:
-    the wrist weight at which a model's image term helps, or hurts, without running a trial."""
+def picks_by_weight(candidates: list[dict], weights: tuple[float, ...] = WEIGHTS, key: str = "privileged") -> dict:
+    """Per kind of candidates, planner and wrist weight ``w`` (as text): the mean distance [m] (``key``:
+    ``privileged``, wrist plus objects; ``objects``, the objects' alone) of the candidate that ``image + w *
+    wrist`` picks, over the seeds and subgoals in ``candidates`` (see :func:`rank_plans`), beside the wrist
+    term's own pick (``wrist only``) and the best candidate's: the wrist weight at which a model's image
+    term helps, or hurts, without running a trial."""
     out: dict[str, dict] = {}
     for kind in KINDS:
         mine = [c for c in candidates if c["kind"] == kind]
@@ -214,10 +226,10 @@ def picks_by_weight(candidates: list[dict], weights: tuple[float, ...] = WEIGHTS
                 picks = []
                 for c in mine:
                     whole = np.asarray(c["image"][name]) + w * np.asarray(c["wrist"])
-                    picks.append(c["privileged"][int(np.argmin(whole))])
+                    picks.append(c[key][int(np.argmin(whole))])
                 table[name][f"{w:g}"] = float(np.mean(picks))
-        table["wrist only"] = {"any": float(np.mean([c["privileged"][int(np.argmin(c["wrist"]))] for c in mine]))}
-        table["best"] = {"any": float(np.mean([min(c["privileged"]) for c in mine]))}
+        table["wrist only"] = {"any": float(np.mean([c[key][int(np.argmin(c["wrist"]))] for c in mine]))}
+        table["best"] = {"any": float(np.mean([min(c[key]) for c in mine]))}
         out[kind] = table
     return out
 
@@ -260,17 +272,27 @@ def ranking_markdown(reports: list[dict]) -> str:
     weight = reports[0]["wrist_weight"] if reports else 0.0
     by_weight = []
     for report in reports:
+        objects = report.get("object_picks_by_wrist_weight", {})
         for kind, table in report.get("picks_by_wrist_weight", {}).items():
-            refs = f"wrist only {f(table['wrist only']['any'], 100, 1)}, best {f(table['best']['any'], 100, 1)}"
+            moved = objects.get(kind, {})
+
+            def both(name: str, w: str, table: dict = table, moved: dict = moved) -> str:
+                alone = f(moved[name][w], 100, 1) if name in moved else "—"
+                return f"{f(table[name][w], 100, 1)} / {alone}"
+
+            refs = f"wrist only {both('wrist only', 'any')}, best {both('best', 'any')}"
             for name, picks in table.items():
                 if name not in ("wrist only", "best"):
-                    by_weight.append([report["task"], kind, name, *(f(v, 100, 1) for v in picks.values()), refs])
+                    by_weight.append([report["task"], kind, name, *(both(name, w) for w in picks), refs])
     header = ["task", "candidates", "planner", "Spearman vs oracle latent", "Spearman vs privileged", "pick, image term [cm]",
               f"pick, image + wrist x{weight:g} [cm]", "n"]  # fmt: skip
     text = markdown_table(header, lines)
     if by_weight:
         weights = next(iter(next(iter(reports[0]["picks_by_wrist_weight"].values())).values()))
-        text += "\nPicked candidate's distance to the subgoal [cm] by the wrist weight of the cost:\n\n"
+        text += (
+            "\nPicked candidate's distance to the subgoal, wrist plus objects / objects alone [cm], by the "
+            "wrist weight of the cost:\n\n"
+        )
         text += markdown_table(["task", "candidates", "planner", *(f"w = {w}" for w in weights), "references [cm]"],
                                by_weight)  # fmt: skip
     return text
