@@ -476,12 +476,12 @@ def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
 def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_path, wrist_weight):
     out = tmp_path / "ranking.json"
     argv = ["eval-ranking", "--task", "push", "--checkpoint", str(runs["vt"]), str(runs["v"]), "--out", str(out)]
-    small = ["--trials", "2", "--population", "6", "--horizon", "2", "--near-goal", "0.25"]
+    small = ["--trials", "2", "--population", "6", "--horizon", "2", "--near-goal", "0.25", "--refine", "3"]
     assert cli_main([*argv, *small, "--wrist-weight", str(wrist_weight)]) == 0
     report = json.loads(out.read_text())
     assert report["task"] == "push" and report["wrist_weight"] == wrist_weight
     planners = {"vt", "v", "oracle", "wrist only", "random", "best"}
-    assert set(report["summary"]) == {"draw", "near"} and set(report["summary"]["draw"]) == planners
+    assert set(report["summary"]) == {"draw", "refined", "near"} and set(report["summary"]["draw"]) == planners
     rows = report["rows"]
     groups: dict[tuple, dict] = {}
     for r in rows:
@@ -512,6 +512,8 @@ def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_p
     assert picks["wrist only"]["any"] == pytest.approx(np.mean([g["wrist only"]["pick_m"] for g in draws]))
     assert picks["best"]["any"] == pytest.approx(np.mean([g["best"]["pick_m"] for g in draws]))
     assert picks["vt"]["10"] >= picks["best"]["any"]
+    by_kind = {k: [np.mean(c["wrist"]) for c in report["candidates"] if c["kind"] == k] for k in ("draw", "refined")}
+    assert np.mean(by_kind["refined"]) < np.mean(by_kind["draw"])  # CEM's refits on the wrist term lower it
     moved = report["object_picks_by_wrist_weight"]["draw"]  # the objects' share of the same picks
     for name in ("vt", "v", "oracle"):
         assert 0 <= moved[name]["1"] <= picks[name]["1"] and moved[name]["1"] >= moved["best"]["any"]

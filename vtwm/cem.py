@@ -108,12 +108,14 @@ class CEMResult:
         cost: Its cost.
         history: Best cost after each iteration (non-increasing).
         mean: Final sampling mean ``(H, dim)``.
+        std: Final sampling std ``(H, dim)`` (with ``mean``: where the next iteration would draw).
     """
 
     actions: torch.Tensor
     cost: float
     history: list[float] = field(default_factory=list)
     mean: torch.Tensor | None = None
+    std: torch.Tensor | None = None
 
 
 def colored_noise(beta: float, shape: tuple[int, ...], generator: torch.Generator) -> torch.Tensor:
@@ -200,7 +202,7 @@ def cem(
         if float(costs[order[0]]) < best_cost:
             best, best_cost = samples[order[0]].clone(), float(costs[order[0]])
         history.append(best_cost)
-    return CEMResult(best, best_cost, history, mean)
+    return CEMResult(best, best_cost, history, mean, std)
 
 
 @dataclass

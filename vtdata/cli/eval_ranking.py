@@ -31,6 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.25,
         help="also rank candidates drawn at each subgoal's own state with this factor on the spread (0: not)",
     )
+    parser.add_argument(
+        "--refine",
+        type=int,
+        default=5,
+        help="also rank candidates drawn after this many CEM iterations on the wrist term alone (0: not)",
+    )
     add_plan_settings(parser)
     parser.set_defaults(run=run)
 
@@ -48,7 +54,13 @@ def run(args: argparse.Namespace) -> int:
         raise VtdataError("eval-ranking ranks towards the demonstrator's subgoals; drop --goal-dataset")
     cem = from_args(CEMConfig, args, seed=0)
     reports = [
-        rank_plans(args.checkpoint, from_args(PlanEvalConfig, args, task=task, cem=cem), args.dataset, args.near_goal)
+        rank_plans(
+            args.checkpoint,
+            from_args(PlanEvalConfig, args, task=task, cem=cem),
+            args.dataset,
+            args.near_goal,
+            refine=args.refine,
+        )
         for task in dict.fromkeys(args.task)
     ]
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -52,12 +52,14 @@ from vtdata.eval.planners import (
 )
 from vtdata.eval.report import markdown_table, model_names
 from vtdata.eval.trials import action_scale
-from vtwm.cem import PLAN_DIM, draw, initial_distribution
+from vtwm.cem import PLAN_DIM, cem, draw, initial_distribution
 from vtwm.wrist_cost import with_wrist_term
 
 logger = logging.getLogger(__name__)
 
-KINDS = ("draw", "near")  # candidates from where the subgoal's planning begins; around the subgoal itself
+# candidates from where the subgoal's planning begins; the same after CEM's refits on the wrist term alone;
+# around the subgoal itself
+KINDS = ("draw", "refined", "near")
 REFERENCES = ("oracle", "wrist only", "random", "best")
 WEIGHTS = (0.0, 0.3, 1.0, 3.0, 10.0)  # wrist weights the picks are also reported at (from the kept costs)
 
@@ -71,7 +73,7 @@ class _Model:
 
 def rank_plans(
     checkpoints: list[str], cfg: PlanEvalConfig, dataset: list[Path] | None = None, near_goal: float = 0.0,
-    progress: bool = True,
+    progress: bool = True, refine: int = 0,
 ) -> dict:  # fmt: skip
     """Rank CEM's candidates in each checkpoint's imagination against the true simulator (see the module).
 
@@ -82,6 +84,9 @@ def rank_plans(
             ``cfg.trials`` seeds from ``cfg.seed``.
         dataset: The training datasets (default: those the checkpoints name).
         near_goal: Factor on the spread of candidates drawn at each subgoal's own state (0: none).
+        refine: Also rank (kind ``refined``) candidates drawn, from where ``draw``'s are, after this many
+            CEM iterations on the wrist term alone (0: none): plans the wrist term already likes, among
+            which the image term decides in a planner's later iterations.
 
     Returns:
         ``summary`` (per kind of candidates and per planner: mean Spearman against the oracle's latent
@@ -94,6 +99,8 @@ def rank_plans(
         raise VtdataError("rank_plans needs at least one world-model checkpoint (RUN/ckpt.pt)")
     if near_goal < 0:
         raise VtdataError(f"near_goal must be >= 0 (0: no candidates around the subgoal), got {near_goal}")
+    if refine < 0:
+        raise VtdataError(f"refine must be >= 0 CEM iterations (0: no refined candidates), got {refine}")
     models: list[_Model] = []
     roots, root = [], None
     names = model_names(checkpoints)
@@ -126,14 +133,24 @@ def rank_plans(
     candidates: list[dict] = []  # per seed, subgoal and kind: every candidate's costs, to weigh them afresh
 
     def score(
-        state: SimState, milestone: Milestone, spread: float, seed: int, kind: str, index: int, trial: int
-    ) -> None:
+        state: SimState, milestone: Milestone, spread: float, seed: int, kind: str, index: int, trial: int,
+        refits: int = 0,
+    ) -> None:  # fmt: skip
         frame = env.restore(state)
         assert frame is not None and milestone.frame.scene is not None
         goal = Goal.of_frame(models[0].encoder.encode_scene(milestone.frame.scene), milestone.frame)
         c = dataclasses.replace(cfg.cem.widened(spread), seed=seed)
         hand = goal.hand if c.hand_init == "goal" else float(frame.hand_state)
+        start = (frame.wrist_pos.astype(np.float64), frame.wrist_quat.astype(np.float64))
+        assert goal.wrist_quat is not None
+        wrist = with_wrist_term(
+            lambda x: torch.zeros(len(x)), scale, 1.0, start, (goal.wrist_pos, goal.wrist_quat), unit
+        )
         mean, std = initial_distribution(c, PLAN_DIM, c.initial_mean(PLAN_DIM, hand))
+        if refits:  # where CEM on the wrist term alone would draw after ``refits`` iterations
+            found = cem(wrist, PLAN_DIM, dataclasses.replace(c, iterations=refits), mean)
+            assert found.mean is not None and found.std is not None
+            mean, std = found.mean, found.std
         plans = draw(mean, std, c, torch.Generator().manual_seed(seed))  # (P, H, 7)
         with torch.no_grad():
             true_cost = oracle.batched_cost(Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot()), goal)
@@ -146,11 +163,6 @@ def rank_plans(
             ended.append(state_distance(wrist_now, env_state, goal))
             moved.append(float(np.linalg.norm(object_positions(env_state) - goal.objects, axis=1).sum()))
         privileged = np.asarray(ended)
-        start = (frame.wrist_pos.astype(np.float64), frame.wrist_quat.astype(np.float64))
-        assert goal.wrist_quat is not None
-        wrist = with_wrist_term(
-            lambda x: torch.zeros(len(x)), scale, 1.0, start, (goal.wrist_pos, goal.wrist_quat), unit
-        )
         wrist_term = wrist(plans).numpy()
         base = {
             "trial": trial,
@@ -195,13 +207,16 @@ def rank_plans(
             for k, (before, milestone) in enumerate(zip(befores, demo.subgoals, strict=True)):
                 spread = (cfg.first_spread if k == 0 else 1.0) * at_move[moves[k]]
                 score(before.state, milestone, spread, seed * 1000 + k, "draw", k, trial)
+                if refine > 0:
+                    score(before.state, milestone, spread, seed * 1000 + 250 + k, "refined", k, trial, refine)
                 if near_goal > 0:
                     score(milestone.state, milestone, near_goal * spread, seed * 1000 + 500 + k, "near", k, trial)
     finally:
         env.close()
         oracle.close()
     return {"task": cfg.task, "checkpoints": dict(zip(names, checkpoints, strict=True)), "dataset": str(root),
-            "trials": cfg.trials, "seed": cfg.seed, "near_goal": near_goal, "wrist_weight": cfg.wrist_weight,
+            "trials": cfg.trials, "seed": cfg.seed, "near_goal": near_goal, "refine": refine,
+            "wrist_weight": cfg.wrist_weight,
             "population": cfg.cem.population, "summary": summarize(rows, [*names, *REFERENCES]),
             "picks_by_wrist_weight": picks_by_weight(candidates),
             "object_picks_by_wrist_weight": picks_by_weight(candidates, key="objects"), "rows": rows,

@@ -32,6 +32,7 @@ from vtdata.eval.study_config import OPTION_STAGES, STAGES, StudyConfig
 logger = logging.getLogger(__name__)
 
 NEAR_GOAL = 0.25  # the ranking stage's candidates around the subgoal: this share of CEM's initial spread
+REFINE = 5  # the plan_ranking stage's refined candidates: after this many CEM iterations on the wrist term
 CLOCK_EVERY = 30.0  # [s]: how often a running stage adds its time to stages.json
 FEELING = ("oracle", "vt")  # the planners that can score touch (--touch-cost)
 COST_ORDER = ["copy-last", "random", "v", "vt", "oracle"]
@@ -302,7 +303,7 @@ class Study:
             if path.is_file() and set(model_names(ckpts)) <= set(json.loads(path.read_text())["checkpoints"]):
                 continue
             cfg = dataclasses.replace(self.cfg.plan_eval_config(task), trials=trials)
-            report = rank_plans([str(c) for c in ckpts], cfg, None, NEAR_GOAL, self.progress)
+            report = rank_plans([str(c) for c in ckpts], cfg, None, NEAR_GOAL, self.progress, REFINE)
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(report, indent=2, default=float))
             did = True
