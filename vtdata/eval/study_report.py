@@ -247,7 +247,8 @@ def write_study_report(study: Study) -> Path:
 
         text += ["## Can the models choose between CEM's candidates? (eval-ranking)", "Per trial seed and subgoal, "
                  "CEM's first candidates drawn as the planner draws them, from the demonstrator's state as the "
-                 "subgoal's planning begins (`draw`) and around the subgoal (`near`, a quarter of the spread), run "
+                 "subgoal's planning begins (`draw`), the same after 5 CEM iterations on the wrist term alone (`refined`) "
+                 "and around the subgoal (`near`, a quarter of the spread), run "
                  "in the simulator and imagined by each model: the Spearman correlation of the imagined latent cost "
                  "with the true one (the oracle's) and with the privileged distance, and how far the picked "
                  "candidate ends from the subgoal, by the image term and by the whole cost (the wrist term alone "
