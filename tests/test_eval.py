@@ -472,6 +472,29 @@ def test_candidate_ranking_scores_the_oracles_own_candidates_both_ways(runs):
         assert near_row["latent_pick_m"] >= near_row["best_privileged_m"] >= 0
 
 
+def test_final_success_counts_the_last_subgoal_reached_only_with_the_task_done(runs, tmp_path):
+    out = tmp_path / "final.json"
+    argv = [
+        "eval-plan",
+        "--task",
+        "push",
+        "--checkpoint",
+        "copy-last",
+        "--dataset",
+        str(runs["data"]),
+        "--out",
+        str(out),
+    ]
+    small = ["--trials", "3", "--attempts", "2", "--population", "6", "--iterations", "1", "--horizon", "2"]
+    assert cli_main([*argv, *small, "--final-success"]) == 0
+    report = json.loads(out.read_text())
+    assert report["models"]["copy-last"]["settings"]["final_success"] is True
+    for trial in report["models"]["copy-last"]["per_trial"]:
+        last = trial["subgoals"][-1]
+        assert not last["reached"] or trial["success"]  # reached only with the task's predicate holding
+        assert last["reached"] or last["calls"] == 2  # else every call is spent on it
+
+
 @pytest.mark.parametrize("wrist_weight", [0.0, 1e6])
 def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_path, wrist_weight):
     out = tmp_path / "ranking.json"

@@ -90,7 +90,7 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
 
     assert StudyConfig().object_tolerance == OBJECT_REACHED  # the study's defaults are eval-plan's
     shared = ("first_spread", "grasp_spread", "release_spread", "object_tolerance", "place_tolerance", "redemo_distance", "wrist_weight", "wrist_angle_unit",
-              "subgoal_every", "phase_subgoals", "mpc", "action_scale")  # fmt: skip
+              "final_success", "subgoal_every", "phase_subgoals", "mpc", "action_scale")  # fmt: skip
     plan_defaults = vtdata.eval.plan_config.PlanEvalConfig()
     assert all(getattr(StudyConfig(), name) == getattr(plan_defaults, name) for name in shared)
     assert HAND_INITS == vtwm.cem.HAND_INITS and ACTION_SCALES == vtdata.eval.plan_config.ACTION_SCALES
@@ -165,6 +165,11 @@ def test_the_plan_stage_passes_the_named_planning_options(tmp_path, monkeypatch)
     assert again._plan("stack_cubes", "oracle") and seen[-1].redemo_distance == 0.03
     assert (tmp_path / "reports" / "plan-phases-redemo-0.03m" / "stack_cubes" / "oracle.json").is_file()
     assert option_parts(tmp_path / "plan-phases-redemo-0.03m") == {"phases", "redemo-0.03m"}
+    assert all(not c.final_success for c in seen)  # --final-success: the last subgoal needs the task done
+    done = Study(StudyConfig(out=tmp_path, final_success=True, wrist_weight=3.0), progress=False)
+    assert done._plan("press_button", "oracle") and seen[-1].final_success
+    assert (tmp_path / "reports" / "plan-final-success-wrist-3" / "press_button" / "oracle.json").is_file()
+    assert option_parts(tmp_path / "plan-final-success-wrist-3") == {"final-success", "wrist-3"}
     # --grasp-spread, --release-spread, --wrist-angle-unit: the spreads where the hand closes and opens and
     # the wrist term's angle, in their own folder
     assert all((c.grasp_spread, c.release_spread, c.wrist_angle_unit) == (1.0, 1.0, 30.0) for c in seen)

@@ -212,6 +212,8 @@ def run_trial(
                         trace[-1]["real"].append(latents[0])
                 left -= run
             there = reached(frame, goal, tolerances[k])
+            if cfg.final_success and k == len(subgoals) - 1:
+                there = there and bool(frame.success)  # the last subgoal: the task done, not only near it
             if there:
                 break
         wrist_gap, object_gap = goal_gaps(frame, goal)

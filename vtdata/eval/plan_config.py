@@ -86,6 +86,9 @@ class PlanEvalConfig:
             state (the cube the plan pushed or dropped, where it lies now; held off centre, from the
             hand) and plan the rest of the trial through its subgoals, up to ``MAX_REDEMOS`` times a
             trial. None: the subgoals of the demonstration from the trial's start alone, the paper's way.
+        final_success: The last subgoal counts as reached only once the task's own predicate holds too
+            (a press the cap's 2 cm tolerance lets through half done gets the rest of its calls). False:
+            the wrist and object tolerances alone, as at every other subgoal.
         threads: Physics threads of the oracle planner.
         workers: Processes running trials at once (each one thread); the rows are those of one process.
         cem: Planner settings.
@@ -116,6 +119,7 @@ class PlanEvalConfig:
     object_tolerance: float = OBJECT_REACHED
     place_tolerance: float | None = None
     redemo_distance: float | None = None
+    final_success: bool = False
     threads: int = 1
     workers: int = 1
     cem: CEMConfig = field(default_factory=CEMConfig)

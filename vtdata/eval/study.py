@@ -102,6 +102,8 @@ class Study:
             parts.append(f"place-{c.place_tolerance:g}m")
         if changed("redemo_distance"):
             parts.append(f"redemo-{c.redemo_distance:g}m")
+        if changed("final_success"):
+            parts.append("final-success")
         for name, label in (("noise_beta", "noise"), ("wrist_weight", "wrist"), ("wrist_angle_unit", "angle")):
             if changed(name):
                 parts.append(f"{label}-{getattr(c, name):g}")

@@ -85,6 +85,7 @@ class StudyConfig:
         redemo_distance: Where a subgoal is missed with an object farther than this from the
             demonstrator's, the rest of the trial plans through the demonstrator's subgoals from there
             (eval-plan --redemo-distance) [m]; None, the paper's: the first demonstration's alone.
+        final_success: The last subgoal is reached only once the task succeeds (eval-plan --final-success).
         noise_beta: CEM's sampling noise, 1/f^beta over the horizon (eval-plan --noise-beta); 0, white, the
             paper's.
         wrist_weight: Every planner's cost also counts the plan's commanded wrist pose against the subgoal
@@ -133,6 +134,7 @@ class StudyConfig:
     object_tolerance: float = 0.02
     place_tolerance: float | None = None
     redemo_distance: float | None = None
+    final_success: bool = False
     noise_beta: float = 0.0
     wrist_weight: float = 0.0
     wrist_angle_unit: float = 30.0
@@ -189,11 +191,13 @@ class StudyConfig:
             place_tolerance=self.place_tolerance, mpc=self.mpc, wrist_weight=self.wrist_weight,
             wrist_angle_unit=self.wrist_angle_unit, first_spread=self.first_spread, grasp_spread=self.grasp_spread,
             release_spread=self.release_spread, redemo_distance=self.redemo_distance,
+            final_success=self.final_success,
         )  # fmt: skip
 
 
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
+    r"|final-success"
     r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|continue)-[0-9]+(?=-|$)"
     r"|(?:objects|place|redemo)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
