@@ -147,6 +147,14 @@ class _Context:
         return Observation(vision, tactile, past, sim, wrist)
 
 
+def subgoal_spread(cfg: PlanEvalConfig, k: int, move: int) -> float:
+    """The factor on CEM's initial spread and clip for subgoal ``k``, whose hand ``move`` is ``move`` (1
+    closes, -1 opens, 0 neither; see :func:`~vtdata.eval.planners.hand_moves`): ``first_spread`` at the
+    first subgoal, times ``grasp_spread`` or ``release_spread`` where the hand closes or opens."""
+    at_move = {1: cfg.grasp_spread, -1: cfg.release_spread, 0: 1.0}
+    return (cfg.first_spread if k == 0 else 1.0) * at_move[move]
+
+
 def run_trial(
     env: SimEnv,
     encoder: LiveEncoder,
@@ -167,7 +175,6 @@ def run_trial(
     latents = encoder.encode(frame)
     plan_time, plans, rows = 0.0, 0, []
     subgoals, tolerances, moves = _subgoals([], [], [], demo.subgoals, cfg, float(frame.hand_state))
-    at_move = {1: cfg.grasp_spread, -1: cfg.release_spread, 0: 1.0}  # CEM's spread where the hand closes, opens
     k, redemos = -1, 0
     while k + 1 < len(subgoals):
         k += 1
@@ -187,7 +194,7 @@ def run_trial(
                 sim = env.snapshot() if isinstance(planner, OraclePlanner) else None
                 obs = context.observation(sim, (frame.wrist_pos, frame.wrist_quat))
                 hand = goal.hand if cfg.cem.hand_init == "goal" else frame.hand_state
-                spread = (cfg.first_spread if k == 0 else 1.0) * at_move[moves[k]]
+                spread = subgoal_spread(cfg, k, moves[k])
                 result = planner.plan(obs, goal, left, seed * 1000 + plans, hand=hand, spread=spread)
                 plan_time += time.perf_counter() - t0
                 if trace is not None and plans == 0:

@@ -40,7 +40,7 @@ from vtdata.dataset.reader import VtDataset
 from vtdata.errors import VtdataError
 from vtdata.eval.encoders import spearman
 from vtdata.eval.observe import LiveEncoder, checkpoint_dataset, checkpoint_datasets
-from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial
+from vtdata.eval.plan import PlanEvalConfig, make_planner, setup_trial, subgoal_spread
 from vtdata.eval.planners import (
     Goal,
     Observation,
@@ -203,9 +203,8 @@ def rank_plans(
             demo = setup_trial(env, cfg, seed)
             befores = [demo.start, *demo.subgoals[:-1]]
             moves = hand_moves([float(m.frame.hand_state) for m in demo.subgoals], float(demo.start.frame.hand_state))
-            at_move = {1: cfg.grasp_spread, -1: cfg.release_spread, 0: 1.0}
             for k, (before, milestone) in enumerate(zip(befores, demo.subgoals, strict=True)):
-                spread = (cfg.first_spread if k == 0 else 1.0) * at_move[moves[k]]
+                spread = subgoal_spread(cfg, k, moves[k])
                 score(before.state, milestone, spread, seed * 1000 + k, "draw", k, trial)
                 if refine > 0:
                     score(before.state, milestone, spread, seed * 1000 + 250 + k, "refined", k, trial, refine)
