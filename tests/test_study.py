@@ -312,6 +312,15 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
     assert option_parts(longer.plans) == {"release-0.5", "wm-4000"}
     assert longer.rollouts.name == "rollouts-wm-4000.json" and longer.timing_key("train") == "train-wm-4000"
     assert _Study(_Config(out=tmp_path)).timing_key("train") == "train"  # the default's runs keep their names
+    rolled = _Study(_Config(out=tmp_path, wm_horizon=8, wm_steps=4000))
+    assert (
+        rolled.run_name("vt") == "vt-wm-4000-sampling-8" and rolled.rollouts.name == "rollouts-wm-4000-sampling-8.json"
+    )
+    assert option_parts(rolled.plans) == {"wm-4000", "sampling-8"}
+    from vtdata.errors import VtdataError
+
+    with pytest.raises(VtdataError, match=r"wm_horizon must be in 0\.\.8"):
+        _Config(out=tmp_path, wm_horizon=9)
     # every folder name Study.options makes reads back as its own options, one part per option changed
     import itertools
 

@@ -116,9 +116,12 @@ class Study:
     def trained(self) -> str:
         """``-wm-N`` when the world models train other steps than the default's (``runs/vt-wm-4000``: other
         runs, so a finished run is never resumed under another learning-rate schedule, and other results),
-        else ""."""
-        steps = self.cfg.wm_steps
-        return f"-wm-{steps}" if steps != StudyConfig.wm_steps else ""
+        and ``-sampling-H`` when their sampling loss rolls out another horizon (``runs/vt-sampling-8``);
+        "" for the default's."""
+        steps, horizon = self.cfg.wm_steps, self.cfg.wm_horizon
+        return (f"-wm-{steps}" if steps != StudyConfig.wm_steps else "") + (
+            f"-sampling-{horizon}" if horizon != StudyConfig.wm_horizon else ""
+        )
 
     @property
     def rollouts(self) -> Path:
@@ -256,7 +259,11 @@ class Study:
         if not resume and out.exists():
             shutil.rmtree(out)  # a run that never reached its first checkpoint
         train = TrainConfig(
-            steps=steps, batch_size=self.cfg.batch_size, val_fraction=self.cfg.val_fraction, save_every=100
+            steps=steps,
+            batch_size=self.cfg.batch_size,
+            val_fraction=self.cfg.val_fraction,
+            save_every=100,
+            horizon=self.cfg.wm_horizon,
         )
         cfg = TrainWMConfig(
             dataset=datasets, out=out, tactile=tactile, resume=resume, init_from=None if resume else init_from

@@ -48,6 +48,10 @@ class StudyConfig:
             the simulator under the planning options (``vtdata eval-ranking``; 0: not measured).
         wm_steps: Optimizer steps of each world model (another number than the default names its own runs and
             results: ``runs/vt-wm-N``, ``wm-N``).
+        wm_horizon: Steps each world model rolls out on its own predictions for its sampling loss (train-wm
+            --horizon; the paper's 3..5). Up to the context less one (8): from one true frame, as a planner's
+            imagination starts. Another number than the default names its own runs and results
+            (``runs/vt-sampling-H``, ``sampling-H``).
         continue_steps: Further steps when training continues with the held-out task's demonstrations
             (another number than the default names its own held-out runs and results: ``continue-N``).
         batch_size: World-model windows per step.
@@ -111,6 +115,7 @@ class StudyConfig:
     ranking_seeds: int = 4
     plan_ranking_trials: int = 10
     wm_steps: int = 2000
+    wm_horizon: int = 3
     continue_steps: int = 500
     batch_size: int = 16
     val_fraction: float = 0.15
@@ -168,6 +173,14 @@ class StudyConfig:
             )
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
+        from vtwm.model import WMConfig
+
+        context = WMConfig().context
+        if not 0 <= self.wm_horizon < context:
+            raise VtdataError(
+                f"wm_horizon must be in 0..{context - 1} (the sampling loss rolls out from at least one of the "
+                f"model's {context} context frames), got {self.wm_horizon}"
+            )
         check_frame_sizes(self.scene_hw)
         self.plan_eval_config(self.held_out)  # the planning options, checked as eval-plan checks them
         self.out = Path(self.out)
@@ -198,7 +211,7 @@ class StudyConfig:
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|final-success"
-    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|continue)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|sampling|continue)-[0-9]+(?=-|$)"
     r"|(?:objects|place|redemo)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
