@@ -542,6 +542,32 @@ def test_eval_ranking_scores_each_models_pick_against_the_simulators(runs, tmp_p
         assert 0 <= moved[name]["1"] <= picks[name]["1"] and moved[name]["1"] >= moved["best"]["any"]
 
 
+def test_eval_ranking_saves_the_candidates_true_outcomes_and_train_wm_learns_from_them(runs, tmp_path):
+    from vtwm.checkpoint import load_checkpoint
+    from vtwm.plan_outcomes import PlanOutcomes
+
+    out, saved = tmp_path / "ranking.json", tmp_path / "outcomes"
+    argv = ["eval-ranking", "--task", "push", "--checkpoint", str(runs["vt"]), str(runs["v"]), "--out", str(out)]
+    small = ["--trials", "2", "--seed", "30000", "--population", "6", "--horizon", "2", "--refine", "2"]
+    assert cli_main([*argv, *small, "--save-outcomes", str(saved)]) == 0
+    report = json.loads(out.read_text())
+    plans = PlanOutcomes.load([saved / "push.pt"])
+    assert len(plans) == len(report["candidates"]) and plans.actions.shape[1:3] == (6, 2)
+    assert plans.identity == load_checkpoint(runs["vt"])["encoder_identity"] and plans.tactile is not None
+    assert sorted(set(plans.seeds.tolist())) == [30000, 30001]
+    for k, row in enumerate(report["candidates"]):  # each last frame is the one the oracle's cost was of
+        cost = (plans.final[k] - plans.goal[k]).flatten(1).norm(dim=1)
+        np.testing.assert_allclose(cost.numpy(), row["image"]["oracle"], rtol=1e-4, atol=1e-4)
+    run = tmp_path / "vt-plans"
+    train = ["train-wm", "--dataset", str(runs["data"]), "--out", str(run), "--steps", "3", "--batch-size", "2"]
+    assert cli_main([*train, "--plan-outcomes", str(saved / "push.pt"), "--plan-candidates", "3"]) == 0
+    rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    assert all(np.isfinite(r["plan_vision"]) and np.isfinite(r["plan_rank"]) for r in rows)
+    assert json.loads((run / "config.json").read_text())["meta"]["plan_outcomes"] == [
+        str((saved / "push.pt").resolve())
+    ]
+
+
 def test_eval_rollouts_scores_both_models_on_held_out_episodes(runs, tmp_path):
     out = tmp_path / "rollouts.json"
     rrd = tmp_path / "rollouts.rrd"

@@ -27,7 +27,7 @@ def test_encode_then_train_and_resume(dataset, tmp_path, capsys):
     assert cli_main(["train-wm", "--dataset", str(dataset), "--out", str(tmp_path / "r")]) == 2
     assert "vtdata encode" in capsys.readouterr().err
     assert cli_main(["encode", str(dataset)]) == 0
-    cache = next((dataset / "latents").iterdir())
+    cache = next(p for p in (dataset / "latents").iterdir() if (p / "vision.npy").is_file())  # not "current"
     data = load_cache(cache)
     frames = 2 * 60  # two 2 s episodes at 30 Hz
     assert np.load(cache / "vision.npy", mmap_mode="r").shape[0] == frames
@@ -39,7 +39,12 @@ def test_encode_then_train_and_resume(dataset, tmp_path, capsys):
     assert cli_main(argv) == 0
     assert cli_main(argv) == 2 and "--resume" in capsys.readouterr().err  # no silent overwrite
     more = [*argv[:-4], "--steps", "6", "--batch-size", "2", "--resume"]
-    assert cli_main(more) == 0
+    config = json.loads((run / "config.json").read_text())
+    older = {**config, "train": {k: v for k, v in config["train"].items() if not k.startswith("plan_")}}
+    (run / "config.json").write_text(json.dumps(older))  # a run from before the plan settings existed
+    assert cli_main([*more, "--plan-rank-weight", "2"]) == 2  # a newer setting changed is still refused
+    assert "train.plan_rank_weight: run has None, asked for 2.0" in capsys.readouterr().err
+    assert cli_main(more) == 0  # at their defaults, newer settings are what the run trained with
     rows = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in rows] == [1, 2, 3, 4, 5, 6]
     config = json.loads((run / "config.json").read_text())

@@ -13,7 +13,6 @@ import json
 import logging
 import math
 import os
-import signal
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,8 +25,9 @@ from vtwm.checkpoint import load_checkpoint
 from vtwm.data import LatentEpisodes
 from vtwm.encoders.base import FrameEncoder
 from vtwm.encoders.finetune import TactileFinetuner
-from vtwm.errors import VtwmError
 from vtwm.model import ConfigError, WMConfig, WorldModel
+from vtwm.plan_outcomes import PlanOutcomes, plan_losses
+from vtwm.stop_signals import StopSignals, TrainingInterrupted
 
 logger = logging.getLogger(__name__)
 
@@ -55,6 +55,11 @@ class TrainConfig:
             targets from its moving average.
         tactile_lr_scale: The tactile encoder's learning rate relative to the predictor's.
         target_momentum: Momentum of the tactile target encoder's moving average, in [0, 1).
+        plan_weight: With planner outcomes (eval-ranking --save-outcomes): weight of the L1 loss of the
+            candidates' imagined last frames against the true ones.
+        plan_rank_weight: With planner outcomes: weight of the pairwise ranking loss of their goal costs.
+        plan_records: Planner-outcome records (start states) per step.
+        plan_candidates: Candidates of each record per step.
     """
 
     steps: int = 2000
@@ -74,8 +79,17 @@ class TrainConfig:
     finetune_tactile: bool = False
     tactile_lr_scale: float = 0.1
     target_momentum: float = 0.99
+    plan_weight: float = 1.0
+    plan_rank_weight: float = 1.0
+    plan_records: int = 4
+    plan_candidates: int = 8
 
     def __post_init__(self) -> None:
+        if min(self.plan_weight, self.plan_rank_weight) < 0 or min(self.plan_records, self.plan_candidates) < 1:
+            raise ConfigError(
+                f"plan_weight and plan_rank_weight must be >= 0, plan_records and plan_candidates >= 1; got "
+                f"{self.plan_weight}, {self.plan_rank_weight}, {self.plan_records}, {self.plan_candidates}"
+            )
         if self.steps < 1 or self.batch_size < 1:
             raise ConfigError(f"steps and batch_size must be >= 1, got {self.steps} and {self.batch_size}")
         if self.warmup is None:
@@ -169,13 +183,20 @@ class _Objective(torch.nn.Module):
         if self.finetuner is not None:
             online, target = self.finetuner(batch["tactile_frames"])  # (B, T, St, Dt) each
             batch = {**batch, "tactile": online, "tactile_target": target}
-        return losses(self.model, batch, self.context, self.horizon)
+        plans = {k: batch.pop(k) for k in list(batch) if k.startswith("plan_")}
+        out = losses(self.model, batch, self.context, self.horizon)
+        if plans:
+            out.update(plan_losses(self.model, plans, self.model.config.context))
+        return out
 
 
-def total_loss(parts: dict[str, torch.Tensor], sampling_weight: float) -> torch.Tensor:
+def total_loss(parts: dict[str, torch.Tensor], cfg: TrainConfig) -> torch.Tensor:
+    """Teacher forcing, plus ``sampling_weight`` times the sampling loss and, with planner outcomes, the
+    weighted plan losses."""
     tf = sum(v for k, v in parts.items() if k.startswith("tf_"))
     sample = sum(v for k, v in parts.items() if k.startswith("sample_"))
-    return tf + sampling_weight * sample  # type: ignore[return-value]
+    plan = cfg.plan_weight * parts.get("plan_vision", 0.0) + cfg.plan_rank_weight * parts.get("plan_rank", 0.0)
+    return tf + cfg.sampling_weight * sample + plan  # type: ignore[return-value]
 
 
 class Trainer:
@@ -189,6 +210,7 @@ class Trainer:
         tactile_encoders: With ``config.finetune_tactile``: the tactile encoder, one object per sensor
             sharing its module (see :class:`TactileFinetuner`); trained from ``data.tactile_frames``.
         meta: Free-form facts kept in the checkpoint and ``config.json`` (e.g. the dataset's path).
+        plans: Planner outcomes to train on too (:mod:`vtwm.plan_outcomes`), of the same encoders as ``data``.
     """
 
     def __init__(
@@ -199,7 +221,14 @@ class Trainer:
         out: Path,
         tactile_encoders: Sequence[FrameEncoder] | None = None,
         meta: dict | None = None,
+        plans: PlanOutcomes | None = None,
     ) -> None:
+        if plans is not None and plans.identity != data.identity:
+            raise ConfigError(f"the planner outcomes were encoded by {plans.identity}, the data by {data.identity}")
+        if plans is not None and model_config.use_tactile and plans.tactile is None:
+            raise ConfigError(
+                "the planner outcomes hold no tactile latents; a tactile model needs them (or --no-tactile)"
+            )
         if model_config.use_tactile and not data.tactile:
             raise ConfigError("the dataset has no tactile latents; train with use_tactile off (--no-tactile)")
         if config.finetune_tactile and not (model_config.use_tactile and data.tactile_frames and tactile_encoders):
@@ -244,6 +273,8 @@ class Trainer:
             encoder_params / 1e6,
         )
         self.train_eps, self.val_eps = data.split(config.val_fraction, config.seed)
+        self.plans = plans
+        self.plan_train, self.plan_val = plans.split(config.val_fraction, config.seed) if plans else ([], [])
         self.model.set_normalization(
             {k: (m.to(self.device), s.to(self.device)) for k, (m, s) in data.statistics(self.train_eps).items()}
         )
@@ -256,8 +287,12 @@ class Trainer:
         # a pure function of the step (and of the process under DDP), so resumed runs repeat exactly
         g = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step * 7 + salt + 7919 * self.rank)
         batch = self.data.windows(episodes, self.window, self.cfg.batch_size, g)
+        plans = self.plan_val if salt else self.plan_train
+        if self.plans is not None and plans:
+            batch.update(self.plans.batch(plans, self.cfg.plan_records, self.cfg.plan_candidates, g))
         if not self.mcfg.use_tactile:
             batch.pop("tactile", None)
+            batch.pop("plan_tactile", None)
         if self.finetuner is None:
             batch.pop("tactile_frames", None)
         return {k: v.to(self.device) for k, v in batch.items()}
@@ -269,7 +304,7 @@ class Trainer:
             group["lr"] = lr * group.get("lr_scale", 1.0)
         self.objective.train()
         parts = self.objective(self._batch(self.train_eps, self.step, 0))
-        loss = total_loss(parts, self.cfg.sampling_weight)
+        loss = total_loss(parts, self.cfg)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         if self.cfg.grad_clip > 0:
@@ -372,7 +407,7 @@ class Trainer:
             self._trim_log()
         rows = []
         bar = tqdm(total=self.cfg.steps, initial=self.step, desc="train-wm", disable=not progress)
-        with _StopSignals() as stop, open(self.out / "log.jsonl", "a") as log:
+        with StopSignals() as stop, open(self.out / "log.jsonl", "a") as log:
             while self.step < end and not stop.received:
                 row = self.train_step()
                 if self.step % self.cfg.eval_every == 0 or self.step == self.cfg.steps:
@@ -406,31 +441,3 @@ class Trainer:
                 continue
         if len(keep) != len(lines):
             path.write_text("".join(k + "\n" for k in keep))
-
-
-class TrainingInterrupted(VtwmError):
-    """Training stopped on a signal after writing a checkpoint; ``--resume`` continues it exactly."""
-
-    def __init__(self, step: int, checkpoint: Path, signum: int) -> None:
-        super().__init__(f"interrupted at step {step} ({signal.Signals(signum).name}); checkpoint {checkpoint}")
-        self.step, self.checkpoint, self.signum = step, checkpoint, signum
-
-
-class _StopSignals:
-    """Records SIGINT/SIGTERM instead of acting on them while training (main thread only)."""
-
-    def __init__(self) -> None:
-        self.received: list[int] = []
-        self._previous: dict[int, object] = {}
-
-    def __enter__(self) -> _StopSignals:
-        try:
-            for s in (signal.SIGINT, signal.SIGTERM):
-                self._previous[s] = signal.signal(s, lambda signum, _frame: self.received.append(signum))
-        except ValueError:  # not the main thread
-            pass
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, handler in self._previous.items():
-            signal.signal(s, handler)  # type: ignore[arg-type]

@@ -37,6 +37,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=5,
         help="also rank candidates drawn after this many CEM iterations on the wrist term alone (0: not)",
     )
+    parser.add_argument(
+        "--save-outcomes",
+        type=Path,
+        metavar="DIR",
+        help="also write every ranked candidate's true outcome to DIR/TASK.pt, to train a world model on "
+        "(train-wm --plan-outcomes); use trial seeds (--seed) apart from the evaluation's",
+    )
     add_plan_settings(parser)
     parser.set_defaults(run=run)
 
@@ -53,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     if args.goal_dataset:
         raise VtdataError("eval-ranking ranks towards the demonstrator's subgoals; drop --goal-dataset")
     cem = from_args(CEMConfig, args, seed=0)
+    if args.save_outcomes is not None:
+        args.save_outcomes.mkdir(parents=True, exist_ok=True)
     reports = [
         rank_plans(
             args.checkpoint,
@@ -60,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             args.dataset,
             args.near_goal,
             refine=args.refine,
+            save_outcomes=None if args.save_outcomes is None else args.save_outcomes / f"{task}.pt",
         )
         for task in dict.fromkeys(args.task)
     ]

@@ -15,11 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "SIGINT/SIGTERM write a checkpoint before exiting; --resume continues it exactly."
     )
     add_fields(parser, TrainWMConfig, required=("dataset", "out"))
-    add_fields(
-        parser,
-        TrainConfig,
-        ["steps", "batch_size", "lr", "warmup", "horizon", "val_fraction", "eval_every", "save_every", "seed"],
-    )
+    trained = ["steps", "batch_size", "lr", "warmup", "horizon", "val_fraction", "eval_every", "save_every", "seed"]
+    add_fields(parser, TrainConfig, [*trained, "plan_weight", "plan_rank_weight", "plan_records", "plan_candidates"])
     parser.set_defaults(run=run)
 
 

@@ -73,7 +73,7 @@ class _Model:
 
 def rank_plans(
     checkpoints: list[str], cfg: PlanEvalConfig, dataset: list[Path] | None = None, near_goal: float = 0.0,
-    progress: bool = True, refine: int = 0,
+    progress: bool = True, refine: int = 0, save_outcomes: Path | None = None,
 ) -> dict:  # fmt: skip
     """Rank CEM's candidates in each checkpoint's imagination against the true simulator (see the module).
 
@@ -87,6 +87,9 @@ def rank_plans(
         refine: Also rank (kind ``refined``) candidates drawn, from where ``draw``'s are, after this many
             CEM iterations on the wrist term alone (0: none): plans the wrist term already likes, among
             which the image term decides in a planner's later iterations.
+        save_outcomes: Also write every ranked candidate's true outcome here (:class:`vtwm.plan_outcomes.
+            PlanOutcomes`: the one-frame context, its action chunks, the last frame's latent, the goal's),
+            to train a model on (``train-wm --plan-outcomes``); from seeds apart from the trials'.
 
     Returns:
         ``summary`` (per kind of candidates and per planner: mean Spearman against the oracle's latent
@@ -115,6 +118,7 @@ def rank_plans(
             )
         root, roots = here, checkpoint_datasets(Path(spec), ckpt, dataset)
         loaded.append((name, model, LiveEncoder(here, ckpt)))
+        identity = str(ckpt["encoder_identity"])
     assert root is not None
     if VtDataset(root).task != cfg.task:
         raise VtdataError(
@@ -131,6 +135,7 @@ def rank_plans(
     unit = math.radians(cfg.wrist_angle_unit)
     rows: list[dict] = []
     candidates: list[dict] = []  # per seed, subgoal and kind: every candidate's costs, to weigh them afresh
+    outcomes: list[dict[str, torch.Tensor]] = []  # per seed, subgoal and kind (with save_outcomes)
 
     def score(
         state: SimState, milestone: Milestone, spread: float, seed: int, kind: str, index: int, trial: int,
@@ -155,6 +160,10 @@ def rank_plans(
         with torch.no_grad():
             true_cost = oracle.batched_cost(Observation(torch.zeros(0), None, torch.zeros(0), env.snapshot()), goal)
             real = true_cost(plans).numpy()  # (P,)
+        if save_outcomes is not None:
+            assert oracle.finals is not None
+            outcomes.append({"actions": scale.to_chunks(plans), "final": oracle.finals, "goal": goal.latent,
+                             "seed": torch.tensor(cfg.seed + trial)})  # fmt: skip
         ended, moved = [], []
         for p in range(len(plans)):  # the batch keeps every candidate's end state
             oracle.batch.load(p)
@@ -176,6 +185,10 @@ def rank_plans(
         for m in models:
             m.encoder.reset()
             vision, touch = m.encoder.encode(frame)
+            if save_outcomes is not None:
+                outcomes[-1].setdefault("vision", vision)
+                if touch is not None:
+                    outcomes[-1].setdefault("tactile", touch)
             obs = Observation(vision[None], None if touch is None else touch[None], torch.zeros(0, scale.chunk, 8))
             with torch.no_grad():
                 costs[m.name] = m.planner.batched_cost(obs, goal)(plans).numpy()
@@ -213,6 +226,8 @@ def rank_plans(
     finally:
         env.close()
         oracle.close()
+    if save_outcomes is not None:
+        write_outcomes(outcomes, identity, save_outcomes)
     return {"task": cfg.task, "checkpoints": dict(zip(names, checkpoints, strict=True)), "dataset": str(root),
             "trials": cfg.trials, "seed": cfg.seed, "near_goal": near_goal, "refine": refine,
             "wrist_weight": cfg.wrist_weight,
@@ -220,6 +235,20 @@ def rank_plans(
             "picks_by_wrist_weight": picks_by_weight(candidates),
             "object_picks_by_wrist_weight": picks_by_weight(candidates, key="objects"), "rows": rows,
             "candidates": candidates}  # fmt: skip
+
+
+def write_outcomes(records: list[dict[str, torch.Tensor]], identity: str, path: Path) -> None:
+    """The ranked candidates' outcomes as one :class:`~vtwm.plan_outcomes.PlanOutcomes` file (tactile
+    latents only where every record has them)."""
+    from vtwm.plan_outcomes import PlanOutcomes
+
+    def stack(key: str) -> torch.Tensor:
+        return torch.stack([r[key] for r in records])
+
+    touch = stack("tactile") if records and all("tactile" in r for r in records) else None
+    PlanOutcomes(stack("vision"), touch, stack("actions"), stack("final"), stack("goal"), stack("seed"),
+                 identity).save(path)  # fmt: skip
+    logger.info("planner outcomes of %d start states written to %s", len(records), path)
 
 
 def picks_by_weight(candidates: list[dict], weights: tuple[float, ...] = WEIGHTS, key: str = "privileged") -> dict:

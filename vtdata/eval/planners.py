@@ -320,6 +320,7 @@ class OraclePlanner(Planner):
         self.camera = SceneCamera(self.env.model, SCENE_CAMERA, env_config.camera_height, env_config.camera_width)
         self.batch = BatchRollout(self.env, config.population, threads)
         self.candidates = 0  # simulated so far (for timing)
+        self.finals: torch.Tensor | None = None  # the last latent-cost batch's last-frame latents (P, Sv, Dv)
 
     def batched_cost(self, obs: Observation, goal: Goal) -> Cost:
         if obs.sim is None:
@@ -355,6 +356,7 @@ class OraclePlanner(Planner):
                     tips.append({s.tip.finger: s.render(env.model, env.data)[0] for s in env.sensors})
             with torch.no_grad():
                 vision = self.encoder.encode(torch.from_numpy(np.stack(finals)))[:, None]
+            self.finals = vision[:, 0]
             return vision, (self.touch(tips)[:, None] if felt and self.touch is not None else None)
 
         if not felt:

@@ -17,7 +17,7 @@ from vtdata.errors import VtdataError
 from vtdata.learning.cache import cache_specs, load_caches
 from vtdata.learning.encoders import tactile_encoders
 from vtwm.diagnostics import imagination_report
-from vtwm.model import PRESETS, preset
+from vtwm.model import PRESETS, WMConfig, preset
 from vtwm.train import TrainConfig, Trainer
 
 logger = logging.getLogger(__name__)
@@ -42,6 +42,8 @@ class TrainWMConfig:
         init_from: Start a new run from this checkpoint's weights (and input statistics) instead of a random
             initialization, with a fresh optimizer and schedule: training continued on more data (a held-out
             task's demonstrations added). The datasets must be encoded by the same encoders.
+        plan_outcomes: Planner-outcome files (`vtdata eval-ranking --save-outcomes`, of the same encoders) to
+            train on too: the imagined last frames and goal costs of CEM's candidates against the simulator's.
     """
 
     dataset: list[Path] = field(default_factory=list)
@@ -51,10 +53,15 @@ class TrainWMConfig:
     finetune_tactile: bool = False
     resume: bool = False
     init_from: Path | None = None
+    plan_outcomes: list[Path] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.dataset:
             raise VtdataError("train-wm needs at least one --dataset")
+        self.plan_outcomes = [Path(p) for p in self.plan_outcomes]
+        missing = [str(p) for p in self.plan_outcomes if not p.is_file()]
+        if missing:
+            raise VtdataError(f"--plan-outcomes: no such file(s): {', '.join(missing)}")
         self.dataset = [Path(d) for d in self.dataset]
         self.out = Path(self.out)
         resolved = [d.resolve() for d in self.dataset]
@@ -97,11 +104,14 @@ def resume_differences(run: Path, model: dict[str, Any], train: dict[str, Any], 
     except (OSError, json.JSONDecodeError) as exc:
         raise VtdataError(f"{path} is unreadable ({exc}); the run cannot be resumed") from None
     problems = []
+    defaults = {"model": asdict(WMConfig()), "train": asdict(TrainConfig())}
     for part, now in (("model", model), ("train", train)):
         then = saved.get(part, {})
         for key in sorted(set(then) | set(now)):
             if part == "train" and key in RESUMABLE:
                 continue
+            if key not in then and _plain(now.get(key)) == _plain(defaults[part].get(key)):
+                continue  # a setting newer than the run, at its default: what the run trained with
             if _plain(then.get(key)) != _plain(now.get(key)):
                 problems.append(f"{part}.{key}: run has {then.get(key)!r}, asked for {now.get(key)!r}")
     if [str(Path(d).resolve()) for d in saved.get("meta", {}).get("datasets", [])] != meta["datasets"]:
@@ -140,12 +150,21 @@ def _train(cfg: TrainWMConfig, train: TrainConfig, progress: bool) -> dict[str, 
         shapes.update(tactile_tokens=data.tactile[0].shape[1], tactile_dim=data.tactile[0].shape[2])
     model_cfg = preset(cfg.preset, use_tactile=cfg.tactile, **shapes)
     train = TrainConfig(**{**asdict(train), "finetune_tactile": cfg.finetune_tactile})
-    meta = {"datasets": [str(d) for d in datasets]}  # eval-plan / eval-rollouts find the training data here
+    meta: dict[str, Any] = {"datasets": [str(d) for d in datasets]}  # eval-plan / -rollouts find the data here
+    plans = None
+    if cfg.plan_outcomes:
+        from vtwm.plan_outcomes import PlanOutcomes, PlanOutcomesError
+
+        try:
+            plans = PlanOutcomes.load(cfg.plan_outcomes)
+        except PlanOutcomesError as error:
+            raise VtdataError(str(error)) from None
+        meta["plan_outcomes"] = [str(p.resolve()) for p in cfg.plan_outcomes]
     if cfg.resume:
         problems = resume_differences(cfg.out, asdict(model_cfg), asdict(train), meta)
         if problems:
             raise VtdataError(f"Cannot resume {cfg.out} with other settings: " + "; ".join(problems))
-    trainer = Trainer(data, model_cfg, train, cfg.out, tactile_encoders=encoders, meta=meta)
+    trainer = Trainer(data, model_cfg, train, cfg.out, tactile_encoders=encoders, meta=meta, plans=plans)
     if cfg.resume:
         trainer.load(ckpt)
     elif cfg.init_from is not None:
