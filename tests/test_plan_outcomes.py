@@ -56,7 +56,7 @@ def _small() -> object:
     return preset("tiny", vision_tokens=4, tactile_tokens=4, context=6)
 
 
-def test_the_imagined_last_frame_is_the_models_own_rollout_with_gradients():
+def test_the_imagined_last_frame_is_the_planners_rollout_with_gradients():
     torch.manual_seed(0)
     model = WorldModel(_small())
     with torch.no_grad():
@@ -64,9 +64,8 @@ def test_the_imagined_last_frame_is_the_models_own_rollout_with_gradients():
     vision, tactile = torch.randn(1, 4, 16), torch.randn(1, 4, 16)
     for horizon in (3, 9):  # within the context, and past it (the sliding window)
         actions = torch.randn(5, horizon, 5, 8)
-        rolled, _ = model.rollout(vision, actions, tactile)  # (K, H, Sv, Dv), no gradients
-        last = imagine_last(model, vision[None].expand(5, -1, -1, -1), actions, tactile[None].expand(5, -1, -1, -1),
-                            model.config.context)  # fmt: skip
+        rolled, _ = model.rollout(vision, actions, tactile, cached=True)  # (K, H, Sv, Dv), no gradients
+        last = imagine_last(model, vision[None].expand(5, -1, -1, -1), actions, tactile[None].expand(5, -1, -1, -1))
         torch.testing.assert_close(last, rolled[:, -1])
         assert last.requires_grad
         grad = torch.autograd.grad(last.sum(), model.action_in.weight)[0]
@@ -128,7 +127,7 @@ def test_training_on_planner_outcomes_fits_their_last_frames(tmp_path):
     v_trainer = Trainer(bare, vision_only, cfg, tmp_path / "v", plans=plans)
     parts = v_trainer._batch(v_trainer.train_eps, 0, 0)
     assert "plan_tactile" not in parts  # a vision-only model imagines from vision alone
-    losses = plan_losses(WorldModel(vision_only), {k: v for k, v in parts.items() if k.startswith("plan_")}, 6)
+    losses = plan_losses(WorldModel(vision_only), {k: v for k, v in parts.items() if k.startswith("plan_")})
     assert all(torch.isfinite(v) for v in losses.values())
 
 
@@ -142,6 +141,6 @@ def test_planner_outcomes_make_held_out_candidates_imagined_and_ranked_better(tm
         trainer.fit(progress=False)
         with torch.no_grad():
             batch = plans.batch(held_out, 16, 10, torch.Generator().manual_seed(0))
-            scores[name] = {k: float(v) for k, v in plan_losses(trainer.model, batch, 6).items()}
+            scores[name] = {k: float(v) for k, v in plan_losses(trainer.model, batch).items()}
     assert scores["with"]["plan_vision"] < 0.85 * scores["without"]["plan_vision"], scores
     assert scores["with"]["plan_rank"] < scores["without"]["plan_rank"], scores

@@ -126,7 +126,11 @@ class Attention(nn.Module):
         if cache is None:  # attention does not care about key order
             cache = (k.new_zeros(keep, *k.shape), v.new_zeros(keep, *v.shape))
         slot = offset % keep
-        cache[0][slot], cache[1][slot] = k, v
+        if torch.is_grad_enabled() and (k.requires_grad or cache[0].requires_grad):  # training through a rollout
+            index = torch.tensor([slot], device=k.device)
+            cache = (cache[0].index_copy(0, index, k[None]), cache[1].index_copy(0, index, v[None]))
+        else:  # in place: inference
+            cache[0][slot], cache[1][slot] = k, v
         valid = min(offset + 1, keep)
         scores = (cache[0][:valid] * q).sum(-1)  # (L, N, H)
         weights = torch.softmax(scores, dim=0)

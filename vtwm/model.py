@@ -324,6 +324,17 @@ class WorldModel(nn.Module):
                 out_t.append(nt)
         return torch.cat(out_v, dim=1), (torch.cat(out_t, dim=1) if out_t else None)
 
+    def imagine(
+        self, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """:meth:`rollout`'s cached rollout (what a planner imagines) of a batch of contexts, with gradients:
+        vision ``(K, C, Sv, Dv)``, actions ``(K, C - 1 + H, A, action_dim)``, tactile ``(K, C, St, Dt)`` ->
+        imagined ``(K, H, Sv, Dv)`` and ``(K, H, St, Dt)`` (or None)."""
+        horizon = actions.shape[1] - (vision.shape[1] - 1)
+        if horizon < 1:
+            raise ConfigError(f"actions must cover the {vision.shape[1] - 1} context transitions and >= 1 step")
+        return self._cached_rollout(vision, actions, tactile, horizon)
+
     def _cached_rollout(
         self, vis: torch.Tensor, actions: torch.Tensor, tac: torch.Tensor | None, horizon: int
     ) -> tuple[torch.Tensor, torch.Tensor | None]:

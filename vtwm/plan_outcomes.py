@@ -9,7 +9,7 @@ planned towards. ``vtdata eval-ranking --save-outcomes`` writes them (from seeds
 ``train-wm --plan-outcomes`` adds :func:`plan_losses` to the training objective:
 
 - ``plan_vision``: L1 between the imagined last frame (rolled out ``H`` steps from the one context
-  frame, gradients through every step, as a planner imagines it) and the true one;
+  frame as a planner imagines it, the cached rollout, with gradients through every step) and the true one;
 - ``plan_rank``: a pairwise logistic loss on the goal cost (L2 of last frame to goal): for every pair
   of candidates of one record, the one that really ended nearer the goal should cost less in
   imagination (differences scaled by the record's spread of true costs).
@@ -24,6 +24,7 @@ import torch
 from torch.nn import functional as F  # noqa: N812
 
 from vtwm.errors import VtwmError
+from vtwm.model import WorldModel
 
 FORMAT = 1  # the saved file's layout
 
@@ -143,21 +144,12 @@ class PlanOutcomes:
 
 
 def imagine_last(
-    model: torch.nn.Module, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None, window: int
+    model: WorldModel, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None
 ) -> torch.Tensor:
     """The last imagined vision latent ``(N, Sv, Dv)`` after ``H`` steps from context ``vision`` ``(N, C,
-    Sv, Dv)`` (and ``tactile``), under ``actions`` ``(N, C - 1 + H, A, 8)``: the exact rollout of
-    :meth:`vtwm.model.WorldModel.rollout` (each step over the last ``window`` frames), with gradients."""
-    vis, tac = vision, tactile
-    steps = actions.shape[1] - (vision.shape[1] - 1)
-    for _ in range(steps):
-        n = vis.shape[1]
-        lo = max(0, n - window)
-        pv, pt = model(vis[:, lo:], actions[:, lo:n], tac[:, lo:] if tac is not None else None)
-        vis = torch.cat([vis, pv[:, -1:]], dim=1)
-        if tac is not None and pt is not None:
-            tac = torch.cat([tac, pt[:, -1:]], dim=1)
-    return vis[:, -1]
+    Sv, Dv)`` (and ``tactile``), under ``actions`` ``(N, C - 1 + H, A, 8)``: the cached rollout a planner
+    imagines (:meth:`vtwm.model.WorldModel.rollout` with ``cached``), with gradients through every step."""
+    return model.imagine(vision, actions, tactile)[0][:, -1]
 
 
 def rank_loss(imagined: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
@@ -170,13 +162,13 @@ def rank_loss(imagined: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
     return (F.softplus(-margin) * ahead).sum() / ahead.sum().clamp_min(1.0)
 
 
-def plan_losses(model: torch.nn.Module, batch: dict[str, torch.Tensor], window: int) -> dict[str, torch.Tensor]:
+def plan_losses(model: WorldModel, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """``plan_vision`` and ``plan_rank`` (see the module) of a :meth:`PlanOutcomes.batch`."""
     actions = batch["plan_actions"]  # (B, K, H, A, 8)
     b, k = actions.shape[:2]
     vision = batch["plan_vision"].repeat_interleave(k, 0)  # (B*K, 1, Sv, Dv)
     tactile = batch["plan_tactile"].repeat_interleave(k, 0) if "plan_tactile" in batch else None
-    last = imagine_last(model, vision, actions.flatten(0, 1), tactile, window).unflatten(0, (b, k))  # (B, K, Sv, Dv)
+    last = imagine_last(model, vision, actions.flatten(0, 1), tactile).unflatten(0, (b, k))  # (B, K, Sv, Dv)
     final, goal = batch["plan_final"], batch["plan_goal"][:, None]
     imagined = (last - goal).flatten(2).norm(dim=2)  # (B, K)
     true = (final - goal).flatten(2).norm(dim=2)

@@ -186,7 +186,7 @@ class _Objective(torch.nn.Module):
         plans = {k: batch.pop(k) for k in list(batch) if k.startswith("plan_")}
         out = losses(self.model, batch, self.context, self.horizon)
         if plans:
-            out.update(plan_losses(self.model, plans, self.model.config.context))
+            out.update(plan_losses(self.model, plans))
         return out
 
 
