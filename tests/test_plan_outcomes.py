@@ -3,6 +3,7 @@ file, and training on them."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -106,7 +107,7 @@ def _trainer(path, plans, steps, records=0):
     episodes = [_episode(s) for s in range(3)]
     data = LatentEpisodes([e[0] for e in episodes], [e[1] for e in episodes], [e[2] for e in episodes], "synthetic")
     cfg = TrainConfig(steps=steps, batch_size=4, lr=3e-3, warmup=10, horizon=2, val_fraction=0.25,
-                      eval_every=steps, save_every=10_000, plan_records=4, plan_candidates=6)  # fmt: skip
+                      eval_every=steps, save_every=10_000, plan_records=4, plan_candidates=6, plan_rank_weight=1.0)  # fmt: skip
     return Trainer(data, _small(), cfg, path, plans=plans), data, cfg
 
 
@@ -122,6 +123,9 @@ def test_training_on_planner_outcomes_fits_their_last_frames(tmp_path):
     assert last < first
     with pytest.raises(ValueError, match="encoded by other"):
         Trainer(data, _small(), cfg, tmp_path / "x", plans=_outcomes(identity="other"))
+    unweighted = dataclasses.replace(cfg, plan_weight=0.0, plan_rank_weight=0.0)
+    with pytest.raises(ValueError, match="plan_weight or plan_rank_weight"):
+        Trainer(data, _small(), unweighted, tmp_path / "y", plans=plans)
     vision_only = preset("tiny", vision_tokens=4, tactile_tokens=4, context=6, use_tactile=False)
     bare = LatentEpisodes(data.vision, data.actions, None, "synthetic")
     v_trainer = Trainer(bare, vision_only, cfg, tmp_path / "v", plans=plans)

@@ -57,7 +57,8 @@ class TrainConfig:
         target_momentum: Momentum of the tactile target encoder's moving average, in [0, 1).
         plan_weight: With planner outcomes (eval-ranking --save-outcomes): weight of the L1 loss of the
             candidates' imagined last frames against the true ones.
-        plan_rank_weight: With planner outcomes: weight of the pairwise ranking loss of their goal costs.
+        plan_rank_weight: With planner outcomes: weight of the pairwise ranking loss of their goal costs (0:
+            off; on the study's data it made the imagined frames worse without ranking better, see the README).
         plan_records: Planner-outcome records (start states) per step.
         plan_candidates: Candidates of each record per step.
     """
@@ -80,7 +81,7 @@ class TrainConfig:
     tactile_lr_scale: float = 0.1
     target_momentum: float = 0.99
     plan_weight: float = 1.0
-    plan_rank_weight: float = 1.0
+    plan_rank_weight: float = 0.0
     plan_records: int = 4
     plan_candidates: int = 8
 
@@ -225,6 +226,10 @@ class Trainer:
     ) -> None:
         if plans is not None and plans.identity != data.identity:
             raise ConfigError(f"the planner outcomes were encoded by {plans.identity}, the data by {data.identity}")
+        if plans is not None and not (config.plan_weight or config.plan_rank_weight):
+            raise ConfigError(
+                "planner outcomes given, but plan_weight or plan_rank_weight must be > 0 to train on them"
+            )
         if plans is not None and model_config.use_tactile and plans.tactile is None:
             raise ConfigError(
                 "the planner outcomes hold no tactile latents; a tactile model needs them (or --no-tactile)"
