@@ -12,7 +12,7 @@ import torch
 
 from vtwm.data import LatentEpisodes
 from vtwm.model import WorldModel, preset
-from vtwm.plan_outcomes import PlanOutcomes, PlanOutcomesError, imagine_last, plan_losses, rank_loss
+from vtwm.plan_outcomes import PlanOutcomes, PlanOutcomesError, plan_losses, rank_loss
 from vtwm.train import TrainConfig, Trainer
 
 W = np.random.default_rng(7).normal(0, 0.3, (8, 16)).astype(np.float32)  # the synthetic dynamics' action map
@@ -66,7 +66,7 @@ def test_the_imagined_last_frame_is_the_planners_rollout_with_gradients():
     for horizon in (3, 9):  # within the context, and past it (the sliding window)
         actions = torch.randn(5, horizon, 5, 8)
         rolled, _ = model.rollout(vision, actions, tactile, cached=True)  # (K, H, Sv, Dv), no gradients
-        last = imagine_last(model, vision[None].expand(5, -1, -1, -1), actions, tactile[None].expand(5, -1, -1, -1))
+        last = model.imagine(vision[None].expand(5, -1, -1, -1), actions, tactile[None].expand(5, -1, -1, -1))[0][:, -1]
         torch.testing.assert_close(last, rolled[:, -1])
         assert last.requires_grad
         grad = torch.autograd.grad(last.sum(), model.action_in.weight)[0]

@@ -168,6 +168,13 @@ class Block(nn.Module):
         return self.fuse(x, memory, cross), cache
 
 
+def _horizon(context: int, actions: int) -> int:
+    """Steps imagined from ``context`` frames under ``actions`` action chunks (the context's transitions first)."""
+    if actions - (context - 1) < 1:
+        raise ConfigError(f"actions must cover the {context - 1} context transitions and >= 1 step, got {actions}")
+    return actions - (context - 1)
+
+
 class WorldModel(nn.Module):
     """Predicts the next vision and touch latents from the past ones and the actions taken.
 
@@ -300,11 +307,8 @@ class WorldModel(nn.Module):
         Returns:
             Imagined vision ``(K, H, Sv, Dv)`` and tactile ``(K, H, St, Dt)`` (or None) latents.
         """
-        c = vision.shape[0]
-        k, total = actions.shape[:2]
-        horizon = total - (c - 1)
-        if horizon < 1:
-            raise ConfigError(f"actions must cover the {c - 1} context transitions and >= 1 step, got {total}")
+        k = actions.shape[0]
+        horizon = _horizon(vision.shape[0], actions.shape[1])
         vis = vision[None].expand(k, -1, -1, -1)  # (K, C, Sv, Dv)
         tac = tactile[None].expand(k, -1, -1, -1) if tactile is not None else None
         if cached:
@@ -330,10 +334,7 @@ class WorldModel(nn.Module):
         """:meth:`rollout`'s cached rollout (what a planner imagines) of a batch of contexts, with gradients:
         vision ``(K, C, Sv, Dv)``, actions ``(K, C - 1 + H, A, action_dim)``, tactile ``(K, C, St, Dt)`` ->
         imagined ``(K, H, Sv, Dv)`` and ``(K, H, St, Dt)`` (or None)."""
-        horizon = actions.shape[1] - (vision.shape[1] - 1)
-        if horizon < 1:
-            raise ConfigError(f"actions must cover the {vision.shape[1] - 1} context transitions and >= 1 step")
-        return self._cached_rollout(vision, actions, tactile, horizon)
+        return self._cached_rollout(vision, actions, tactile, _horizon(vision.shape[1], actions.shape[1]))
 
     def _cached_rollout(
         self, vis: torch.Tensor, actions: torch.Tensor, tac: torch.Tensor | None, horizon: int

@@ -143,15 +143,6 @@ class PlanOutcomes:
         return out
 
 
-def imagine_last(
-    model: WorldModel, vision: torch.Tensor, actions: torch.Tensor, tactile: torch.Tensor | None
-) -> torch.Tensor:
-    """The last imagined vision latent ``(N, Sv, Dv)`` after ``H`` steps from context ``vision`` ``(N, C,
-    Sv, Dv)`` (and ``tactile``), under ``actions`` ``(N, C - 1 + H, A, 8)``: the cached rollout a planner
-    imagines (:meth:`vtwm.model.WorldModel.rollout` with ``cached``), with gradients through every step."""
-    return model.imagine(vision, actions, tactile)[0][:, -1]
-
-
 def rank_loss(imagined: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
     """Pairwise logistic ranking loss of ``imagined`` costs ``(B, K)`` against ``true`` ones: mean over
     ordered pairs (true_i < true_j) of softplus(-(imagined_j - imagined_i) / s), ``s`` each record's std
@@ -168,7 +159,8 @@ def plan_losses(model: WorldModel, batch: dict[str, torch.Tensor]) -> dict[str, 
     b, k = actions.shape[:2]
     vision = batch["plan_vision"].repeat_interleave(k, 0)  # (B*K, 1, Sv, Dv)
     tactile = batch["plan_tactile"].repeat_interleave(k, 0) if "plan_tactile" in batch else None
-    last = imagine_last(model, vision, actions.flatten(0, 1), tactile).unflatten(0, (b, k))  # (B, K, Sv, Dv)
+    # the planner's cached rollout, with gradients through every step
+    last = model.imagine(vision, actions.flatten(0, 1), tactile)[0][:, -1].unflatten(0, (b, k))  # (B, K, Sv, Dv)
     final, goal = batch["plan_final"], batch["plan_goal"][:, None]
     imagined = (last - goal).flatten(2).norm(dim=2)  # (B, K)
     true = (final - goal).flatten(2).norm(dim=2)

@@ -184,8 +184,8 @@ class _Objective(torch.nn.Module):
         if self.finetuner is not None:
             online, target = self.finetuner(batch["tactile_frames"])  # (B, T, St, Dt) each
             batch = {**batch, "tactile": online, "tactile_target": target}
-        plans = {k: batch.pop(k) for k in list(batch) if k.startswith("plan_")}
-        out = losses(self.model, batch, self.context, self.horizon)
+        plans = {k: v for k, v in batch.items() if k.startswith("plan_")}
+        out = losses(self.model, {k: v for k, v in batch.items() if k not in plans}, self.context, self.horizon)
         if plans:
             out.update(plan_losses(self.model, plans))
         return out
