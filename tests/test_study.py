@@ -35,6 +35,11 @@ def test_a_tiny_study_runs_every_stage_and_resumes(tmp_path, capsys):
                     "Planning on the training tasks", "Planning on the held-out push",
                     "Can the models choose between CEM's candidates"):  # fmt: skip
         assert section in report
+    imagined = report.split("## Imagination against copy-last")[1].split("\n## ")[0]
+    touch = {
+        cells[1]: cells[-2] for line in imagined.splitlines() if (cells := line.split("|"))[1:2] and "-wm-6" in cells[1]
+    }
+    assert float(touch[" vt-wm-6 "]) >= 0 and touch[" v-wm-6 "] == " - "  # touch sensitivity: only VT-WM feels
     choices = json.loads((out / "reports" / f"plan_ranking{sizes}" / "press_button.json").read_text())
     assert set(choices["checkpoints"]) == {"vt-wm-6", "v-wm-6"} and choices["trials"] == 1
     assert {"vt-wm-6", "v-wm-6", "oracle", "wrist only"} <= set(choices["summary"]["draw"])

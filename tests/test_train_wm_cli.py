@@ -53,6 +53,23 @@ def test_encode_then_train_and_resume(dataset, tmp_path, capsys):
     argv = ["train-wm", "--dataset", str(dataset), "--out", str(vision_only), "--steps", "2", "--no-tactile"]
     assert cli_main([*argv, "--batch-size", "2"]) == 0
     assert not json.loads((vision_only / "config.json").read_text())["model"]["use_tactile"]
+    assert cli_main([*argv, "--token-norm", "tactile"]) == 2  # the vision-only model has nothing to feel with
+    assert (
+        "--token-norm tactile: each of vision at most once (the vision-only model has no touch)"
+        in capsys.readouterr().err
+    )
+    per_token = tmp_path / "per-token"
+    argv = ["train-wm", "--dataset", str(dataset), "--out", str(per_token), "--steps", "2", "--batch-size", "2"]
+    assert cli_main([*argv, "--token-norm", "tactile", "vision"]) == 0
+    assert json.loads((per_token / "config.json").read_text())["model"]["token_norm"] == ["tactile", "vision"]
+    from vtwm.checkpoint import load_model
+
+    model, _ = load_model(per_token / "ckpt.pt")
+    assert model.tactile_shift.shape == data.tactile[0].shape[1:]  # (St, Dt): each token's own rest
+    assert model.vision_shift.shape == data.vision[0].shape[1:] and model.action_shift.shape == (8,)
+    assert cli_main([*argv, "--token-norm", "tactile", "vision", "--resume"]) == 0  # its own settings resume
+    assert cli_main([*argv, "--resume"]) == 2  # per channel: another model
+    assert "model.token_norm: run has ['tactile', 'vision'], asked for []" in capsys.readouterr().err
 
 
 def test_train_wm_fine_tunes_the_tactile_encoder_from_cached_frames(dataset, tmp_path, capsys):

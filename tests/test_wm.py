@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from vtwm.data import LatentEpisodes
+from vtwm.diagnostics import imagination_report
 from vtwm.model import PRESETS, ConfigError, WorldModel, preset
 from vtwm.train import TrainConfig, Trainer, get_lr
 
@@ -390,9 +391,85 @@ def _action_driven(seed=0, episodes=6, steps=20):
     return LatentEpisodes(vision=vision, actions=actions, identity="toy")
 
 
-def test_diagnostics_tell_copy_last_from_a_model_that_uses_its_actions(tmp_path):
-    from vtwm.diagnostics import imagination_report
+def _touch_driven(seed=0, episodes=8, steps=16):
+    """Latent episodes whose frames drift along a direction that only the fingertips carry (the
+    tactile latents hold it; the first frame and the actions say nothing of it)."""
+    rng = np.random.default_rng(seed)
+    vision, actions, tactile = [], [], []
+    for _ in range(episodes):
+        drift = rng.normal(0, 1, (4, 4)).astype(np.float32)
+        start = rng.normal(0, 1, (4, 4)).astype(np.float32)
+        vision.append(np.stack([start + 0.5 * t * drift for t in range(steps)]))
+        actions.append(rng.normal(0, 0.004, (steps, 5, 8)).astype(np.float32))
+        tactile.append(np.repeat(drift.reshape(1, 1, 16), steps, axis=0))  # (T, St=1, Dt=16)
+    return LatentEpisodes(vision=vision, actions=actions, tactile=tactile, identity="toy")
 
+
+def test_per_token_statistics_remove_each_tokens_rest():
+    data = _touch_driven()
+    x = np.concatenate(data.tactile)  # (N, St, Dt)
+    stats = data.statistics([], per_token=("tactile",))
+    mean, std = stats["tactile"]
+    np.testing.assert_allclose(mean.numpy(), x.mean(0), rtol=1e-5, atol=1e-6)
+    spread = np.sqrt(((x - x.mean(0)) ** 2).mean(axis=(0, 1)))  # each channel's spread about the tokens' means
+    np.testing.assert_allclose(std.numpy(), np.broadcast_to(spread, mean.shape), rtol=1e-4)
+    assert stats["vision"][0].shape == (4,)  # the others per channel
+    cfg = preset("tiny", vision_tokens=4, vision_dim=4, tactile_tokens=1, tactile_dim=16, token_norm=("tactile",))
+    WorldModel(cfg).set_normalization(stats)
+    with pytest.raises(
+        ConfigError, match=r"tactile statistics of shape \(16,\); this model standardizes it per token: \(1, 16\)"
+    ):
+        WorldModel(cfg).set_normalization(data.statistics([]))
+    with pytest.raises(ConfigError, match="each of vision at most once"):
+        preset("tiny", use_tactile=False, token_norm=("tactile",))
+    with pytest.raises(ConfigError, match="each of vision, tactile at most once"):
+        preset("tiny", token_norm=("touch",))
+
+
+@pytest.mark.slow
+def test_per_token_norm_lets_a_model_feel_a_small_contact_on_a_large_rest(tmp_path):
+    """Touch as the tactile encoders give it: a large fixed pattern per token (the sensor at rest)
+    with a small change on contact. Standardized per channel the change is a few per cent of the
+    input and the model learns to ignore it; per token it is the input, and the model feels it."""
+    base = _touch_driven(episodes=12)
+    rest = np.random.default_rng(1).normal(0, 1, (4, 16)).astype(np.float32)  # (St=4, Dt)
+    tactile = [rest[None] + 0.03 * np.repeat(t, 4, axis=1) for t in base.tactile]  # (T, 4, 16)
+    data = LatentEpisodes(vision=base.vision, actions=base.actions, tactile=tactile, identity="toy")
+    entries = list(range(len(data)))
+    felt = {}
+    for norm in ((), ("tactile",)):
+        cfg = preset("tiny", vision_tokens=4, vision_dim=4, tactile_tokens=4, tactile_dim=16, context=4,
+                     token_norm=norm)  # fmt: skip
+        train = TrainConfig(steps=400, batch_size=8, lr=3e-3, warmup=10, horizon=1, val_fraction=0.0, save_every=10_000)
+        trainer = Trainer(data, cfg, train, tmp_path / "-".join(("run", *norm)))
+        trainer.fit(progress=False)
+        report = imagination_report(trainer.model, data, entries, horizons=(1,), samples=16)
+        felt[norm] = report["horizons"]["1"]
+    assert felt[("tactile",)]["touch_sensitivity"] > 0.33
+    assert felt[("tactile",)]["touch_sensitivity"] > 2 * felt[()]["touch_sensitivity"]
+    assert felt[("tactile",)]["l1"] < felt[()]["l1"]
+
+
+def test_touch_sensitivity_tells_whether_a_model_feels(tmp_path):
+    data = _touch_driven()
+    entries = list(range(len(data)))
+    cfg = preset("tiny", vision_tokens=4, vision_dim=4, tactile_tokens=1, tactile_dim=16, context=4)
+    report = imagination_report(WorldModel(cfg), data, entries, horizons=(1, 3), samples=16)
+    for row in report["horizons"].values():  # untrained: copy-last, whatever it feels
+        assert row["touch_sensitivity"] < 1e-6
+    train = TrainConfig(steps=400, batch_size=8, lr=3e-3, warmup=10, horizon=1, val_fraction=0.0, save_every=10_000)
+    trainer = Trainer(data, cfg, train, tmp_path / "run")
+    trainer.fit(progress=False)
+    report = imagination_report(trainer.model, data, entries, horizons=(1, 3), samples=16)
+    for row in report["horizons"].values():  # the drift is known only by touch: shuffling it moves the future
+        assert row["l1"] < 0.8 * row["copy_last_l1"]
+        assert row["touch_sensitivity"] > 0.33
+    blind = preset("tiny", vision_tokens=4, vision_dim=4, use_tactile=False, context=4)
+    report = imagination_report(WorldModel(blind), data, entries, horizons=(1,), samples=16)
+    assert "touch_sensitivity" not in report["horizons"]["1"]  # nothing to feel with
+
+
+def test_diagnostics_tell_copy_last_from_a_model_that_uses_its_actions(tmp_path):
     data = _action_driven()
     cfg = preset("tiny", vision_tokens=4, vision_dim=4, use_tactile=False, context=4)
     fresh = WorldModel(cfg)

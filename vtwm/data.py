@@ -86,15 +86,28 @@ class LatentEpisodes:
         val = np.isin(groups, order[:n_val])
         return np.flatnonzero(~val).tolist(), np.flatnonzero(val).tolist()
 
-    def statistics(self, entries: list[int]) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    def statistics(
+        self, entries: list[int], per_token: tuple[str, ...] = ()
+    ) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
         """Per-channel ``(mean, std)`` of the actions, vision and tactile latents of ``entries``
-        (what :meth:`vtwm.model.WorldModel.set_normalization` takes)."""
+        (what :meth:`vtwm.model.WorldModel.set_normalization` takes). For the streams in
+        ``per_token`` (``WMConfig.token_norm``), each token's mean ``(S, D)`` and the channel's std
+        about those means, repeated over the tokens ``(S, D)``."""
         entries = entries or list(range(len(self)))
         parts = {"action": self.actions, "vision": self.vision}
         if self.tactile:
             parts["tactile"] = self.tactile
         out = {}
         for name, arrays in parts.items():
+            if name in per_token:
+                x = np.concatenate([np.asarray(arrays[e]) for e in entries])  # (N, S, D)
+                mean = x.mean(0)  # (S, D)
+                std = np.sqrt(((x - mean) ** 2).mean(axis=(0, 1)))  # (D,): the spread about each token's mean
+                out[name] = (
+                    torch.from_numpy(mean).float(),
+                    torch.from_numpy(np.broadcast_to(std, mean.shape).copy()).float(),
+                )
+                continue
             x = np.concatenate([np.asarray(arrays[e]).reshape(-1, arrays[e].shape[-1]) for e in entries])
             out[name] = (torch.from_numpy(x.mean(0)).float(), torch.from_numpy(x.std(0)).float())
         return out

@@ -40,6 +40,10 @@ class WMConfig:
         dropout: Dropout probability in attention and MLPs.
         predict_delta: The heads predict the change from the current latents (zero-initialized, so an
             untrained model copies the last frame) instead of the next latents themselves.
+        token_norm: The streams ("vision", "tactile") standardized per token: each token's own mean over
+            the training frames removed (a fingertip at rest, the empty scene) and scaled by its channel's
+            spread about those means, so what changes weighs in the input and not the fixed pattern
+            around it. The others, per channel over tokens and frames (the default).
     """
 
     vision_tokens: int = 16
@@ -56,8 +60,14 @@ class WMConfig:
     use_tactile: bool = True
     dropout: float = 0.0
     predict_delta: bool = True
+    token_norm: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        self.token_norm = tuple(self.token_norm)  # (a list, from a checkpoint's JSON)
+        streams = ("vision", "tactile") if self.use_tactile else ("vision",)
+        wrong = [s for s in self.token_norm if s not in streams]
+        if wrong or len(set(self.token_norm)) < len(self.token_norm):
+            raise ConfigError(f"token_norm {list(self.token_norm)}: each of {', '.join(streams)} at most once")
         for name in ("vision_tokens", "vision_dim", "action_dim", "action_chunk", "width", "depth", "heads", "context"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -200,9 +210,11 @@ class WorldModel(nn.Module):
         self.vision_out = nn.Linear(w, cfg.vision_dim)
         # inputs are standardized per channel (statistics of the training data, see set_normalization),
         # so actions of a few millimetres weigh as much as latents of a few units
+        tokens = {"vision": cfg.vision_tokens, "tactile": cfg.tactile_tokens}
         for name, size in (("action", cfg.action_dim), ("vision", cfg.vision_dim), ("tactile", cfg.tactile_dim)):
-            self.register_buffer(f"{name}_shift", torch.zeros(size))
-            self.register_buffer(f"{name}_scale", torch.ones(size))
+            shape = (tokens[name], size) if name in cfg.token_norm else (size,)  # (S, D) per token, (D,) per channel
+            self.register_buffer(f"{name}_shift", torch.zeros(shape))
+            self.register_buffer(f"{name}_scale", torch.ones(shape))
         self.apply(self._init)
         if cfg.predict_delta:  # an untrained model predicts no change: copy-last
             for head in (self.vision_out, getattr(self, "tactile_out", None)):
@@ -219,9 +231,16 @@ class WorldModel(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     def set_normalization(self, stats: dict[str, tuple[torch.Tensor, torch.Tensor]]) -> None:
-        """Per-channel ``(mean, std)`` of ``action``, ``vision`` and ``tactile`` inputs; channels that
-        do not vary (std ~ 0, e.g. a hand command a task never changes) keep scale 1."""
+        """Per-channel ``(mean, std)`` of ``action``, ``vision`` and ``tactile`` inputs (``(S, D)`` per
+        token for the streams of ``token_norm``); channels that do not vary (std ~ 0, e.g. a hand
+        command a task never changes) keep scale 1."""
         for name, (mean, std) in stats.items():
+            want = getattr(self, f"{name}_shift").shape
+            if mean.shape != want or std.shape != want:
+                how = "per token" if name in self.config.token_norm else "per channel"
+                raise ConfigError(
+                    f"{name} statistics of shape {tuple(mean.shape)}; this model standardizes it {how}: {tuple(want)}"
+                )
             scale = torch.where(std > 1e-6 * (1 + mean.abs()), std, torch.ones_like(std))
             getattr(self, f"{name}_shift").copy_(mean)
             getattr(self, f"{name}_scale").copy_(scale)

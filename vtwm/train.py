@@ -21,7 +21,7 @@ import torch
 from torch.nn import functional as F  # noqa: N812
 from tqdm import tqdm
 
-from vtwm.checkpoint import load_checkpoint
+from vtwm.checkpoint import load_checkpoint, model_config
 from vtwm.data import LatentEpisodes
 from vtwm.encoders.base import FrameEncoder
 from vtwm.encoders.finetune import TactileFinetuner
@@ -281,7 +281,10 @@ class Trainer:
         self.plans = plans
         self.plan_train, self.plan_val = plans.split(config.val_fraction, config.seed) if plans else ([], [])
         self.model.set_normalization(
-            {k: (m.to(self.device), s.to(self.device)) for k, (m, s) in data.statistics(self.train_eps).items()}
+            {
+                k: (m.to(self.device), s.to(self.device))
+                for k, (m, s) in data.statistics(self.train_eps, self.mcfg.token_norm).items()
+            }
         )
         self.step = 0
         self.window = model_config.context
@@ -362,7 +365,7 @@ class Trainer:
 
     def load(self, path: Path) -> None:
         ckpt = load_checkpoint(path, self.device)
-        if ckpt["model_config"] != asdict(self.mcfg):
+        if asdict(WMConfig(**model_config(ckpt))) != asdict(self.mcfg):  # settings newer than it at their defaults
             raise ConfigError(f"checkpoint {path} was trained with another model config: {ckpt['model_config']}")
         if ckpt["encoder_identity"] != self.data.identity:
             raise ConfigError(
@@ -382,7 +385,7 @@ class Trainer:
     def initialize_from(self, path: Path) -> None:
         """Start from another run's trained weights and input statistics (fresh optimizer and schedule)."""
         ckpt = load_checkpoint(path, self.device)
-        if ckpt["model_config"] != asdict(self.mcfg):
+        if asdict(WMConfig(**model_config(ckpt))) != asdict(self.mcfg):  # settings newer than it at their defaults
             raise ConfigError(f"{path} was trained with another model config: {ckpt['model_config']}")
         if ckpt["encoder_identity"] != self.data.identity:
             raise ConfigError(f"{path} was trained on latents of other encoders ({ckpt['encoder_identity']!r})")

@@ -84,8 +84,10 @@ def _imagination_table(study: Study) -> str:
         report = json.loads(run.read_text())
         for h, row in report.get("horizons", {}).items():
             better = "yes" if row["l1"] < row["copy_last_l1"] else "no"
-            rows.append([run.parent.name, h, f"{row['l1']:.4f}", f"{row['copy_last_l1']:.4f}", better, f"{row['action_sensitivity']:.3f}"])  # fmt: skip
-    header = ["model", "horizon (6 Hz steps)", "L1", "copy-last L1", "beats copy-last", "action sensitivity"]
+            touch = f"{row['touch_sensitivity']:.3f}" if "touch_sensitivity" in row else "-"
+            rows.append([run.parent.name, h, f"{row['l1']:.4f}", f"{row['copy_last_l1']:.4f}", better, f"{row['action_sensitivity']:.3f}", touch])  # fmt: skip
+    header = ["model", "horizon (6 Hz steps)", "L1", "copy-last L1", "beats copy-last", "action sensitivity",
+              "touch sensitivity"]  # fmt: skip
     return markdown_table(header, rows)
 
 
@@ -235,8 +237,9 @@ def write_study_report(study: Study) -> Path:
                  "distance of the candidate the latent cost picks against the nearest one's.",
                  "", _ranking_table(ranking)]  # fmt: skip
     text += ["## Imagination against copy-last", "On validation episodes (context 1): L1 of the imagined vision latents, "
-             "the copy-last baseline's, and how much shuffling the actions across samples moves the imagination "
-             "(relative to the true change).", "", _imagination_table(study)]  # fmt: skip
+             "the copy-last baseline's, how much shuffling the actions across samples moves the imagination "
+             "(relative to the true change), and for a model with touch how much shuffling the context's tactile "
+             "latents moves it.", "", _imagination_table(study)]  # fmt: skip
     rollouts = _load(study.rollouts)
     if rollouts:
         text += ["## Object permanence and causal compliance (eval-rollouts)", rollout_markdown(rollouts)]

@@ -44,6 +44,9 @@ class TrainWMConfig:
             task's demonstrations added). The datasets must be encoded by the same encoders.
         plan_outcomes: Planner-outcome files (`vtdata eval-ranking --save-outcomes`, of the same encoders) to
             train on too: the imagined last frames and goal costs of CEM's candidates against the simulator's.
+        token_norm: Streams standardized per token (vision, tactile): each token's own mean removed and
+            scaled by its channel's spread about it, so a fingertip's contact weighs in the input rather
+            than the pattern of the sensor at rest (per channel by default).
     """
 
     dataset: list[Path] = field(default_factory=list)
@@ -54,8 +57,16 @@ class TrainWMConfig:
     resume: bool = False
     init_from: Path | None = None
     plan_outcomes: list[Path] = field(default_factory=list)
+    token_norm: list[str] = field(default_factory=list, metadata={"choices": ("vision", "tactile")})
 
     def __post_init__(self) -> None:
+        streams = ("vision", "tactile") if self.tactile else ("vision",)
+        wrong = [s for s in self.token_norm if s not in streams]
+        if wrong or len(set(self.token_norm)) < len(self.token_norm):
+            raise VtdataError(
+                f"--token-norm {' '.join(self.token_norm)}: each of {', '.join(streams)} at most once"
+                + (" (the vision-only model has no touch)" if not self.tactile and "tactile" in wrong else "")
+            )
         if not self.dataset:
             raise VtdataError("train-wm needs at least one --dataset")
         self.plan_outcomes = [Path(p) for p in self.plan_outcomes]
@@ -113,7 +124,7 @@ def resume_differences(run: Path, model: dict[str, Any], train: dict[str, Any], 
             if key not in then and _plain(now.get(key)) == _plain(defaults[part].get(key)):
                 continue  # a setting newer than the run, at its default: what the run trained with
             if _plain(then.get(key)) != _plain(now.get(key)):
-                problems.append(f"{part}.{key}: run has {then.get(key)!r}, asked for {now.get(key)!r}")
+                problems.append(f"{part}.{key}: run has {_plain(then.get(key))!r}, asked for {_plain(now.get(key))!r}")
     if [str(Path(d).resolve()) for d in saved.get("meta", {}).get("datasets", [])] != meta["datasets"]:
         problems.append(f"datasets: run has {saved.get('meta', {}).get('datasets')}, asked for {meta['datasets']}")
     return problems
@@ -148,7 +159,7 @@ def _train(cfg: TrainWMConfig, train: TrainConfig, progress: bool) -> dict[str, 
     shapes = {"vision_tokens": data.vision[0].shape[1], "vision_dim": data.vision[0].shape[2]}
     if data.tactile:
         shapes.update(tactile_tokens=data.tactile[0].shape[1], tactile_dim=data.tactile[0].shape[2])
-    model_cfg = preset(cfg.preset, use_tactile=cfg.tactile, **shapes)
+    model_cfg = preset(cfg.preset, use_tactile=cfg.tactile, token_norm=tuple(cfg.token_norm), **shapes)
     train = TrainConfig(**{**asdict(train), "finetune_tactile": cfg.finetune_tactile})
     meta: dict[str, Any] = {"datasets": [str(d) for d in datasets]}  # eval-plan / -rollouts find the data here
     plans = None
