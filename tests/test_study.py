@@ -322,7 +322,17 @@ def test_the_report_pairs_each_options_evaluations_with_the_nearest_options_it_e
         rolled.run_name("vt") == "vt-wm-4000-sampling-8" and rolled.rollouts.name == "rollouts-wm-4000-sampling-8.json"
     )
     assert option_parts(rolled.plans) == {"wm-4000", "sampling-8"}
+    felt = _Study(_Config(out=tmp_path, wm_token_norm=["tactile", "vision"]))
+    assert (
+        felt.run_name("vt") == "vt-token-vision-tactile" and felt.rollouts.name == "rollouts-token-vision-tactile.json"
+    )
+    assert option_parts(felt.plans) == {"token-vision-tactile"}
+    assert option_parts(_Study(_Config(out=tmp_path, wm_token_norm=["tactile"], wrist_weight=3)).plans) == {
+        "token-tactile", "wrist-3"}  # fmt: skip
     from vtdata.errors import VtdataError
+
+    with pytest.raises(VtdataError, match="--wm-token-norm touch: each of vision, tactile at most once"):
+        _Config(out=tmp_path, wm_token_norm=["touch"])
 
     with pytest.raises(VtdataError, match=r"wm_horizon must be in 0\.\.8"):
         _Config(out=tmp_path, wm_horizon=9)
@@ -455,3 +465,17 @@ def test_the_rollouts_stage_adds_a_model_trained_by_a_later_command(tmp_path, mo
     assert later.stage_rollouts() and calls[-1] == ["vt-wm-4000", "v-wm-4000"]
     assert not later.stage_rollouts() and len(calls) == 2
     assert json.loads(later.rollouts.read_text())["per_task"]["push"]["models"].keys() == {"vt-wm-4000", "v-wm-4000"}
+
+
+def test_the_train_stage_passes_the_token_norm_to_each_model_it_fits(tmp_path, monkeypatch):
+    """--wm-token-norm tactile: VT-WM standardizes its touch per token, V-WM (no touch) trains as the default's."""
+    import vtdata.learning.train as train
+    from vtdata.eval.study import Study
+    from vtdata.eval.study_config import StudyConfig
+
+    seen = {}
+    monkeypatch.setattr(train, "train_world_model", lambda cfg, t, progress: seen.__setitem__(cfg.out.name, cfg))
+    study = Study(StudyConfig(out=tmp_path, wm_token_norm=["tactile"]), progress=False)
+    assert study.stage_train()
+    assert seen["vt-token-tactile"].token_norm == ["tactile"] and seen["vt-token-tactile"].tactile
+    assert seen["v-token-tactile"].token_norm == [] and not seen["v-token-tactile"].tactile

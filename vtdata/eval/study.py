@@ -116,11 +116,13 @@ class Study:
     def trained(self) -> str:
         """``-wm-N`` when the world models train other steps than the default's (``runs/vt-wm-4000``: other
         runs, so a finished run is never resumed under another learning-rate schedule, and other results),
-        and ``-sampling-H`` when their sampling loss rolls out another horizon (``runs/vt-sampling-8``);
-        "" for the default's."""
-        steps, horizon = self.cfg.wm_steps, self.cfg.wm_horizon
-        return (f"-wm-{steps}" if steps != StudyConfig.wm_steps else "") + (
-            f"-sampling-{horizon}" if horizon != StudyConfig.wm_horizon else ""
+        ``-sampling-H`` when their sampling loss rolls out another horizon (``runs/vt-sampling-8``), and
+        ``-token-tactile`` when they standardize streams per token (``--wm-token-norm``); "" for the default's."""
+        steps, horizon, norm = self.cfg.wm_steps, self.cfg.wm_horizon, self.cfg.wm_token_norm
+        return (
+            (f"-wm-{steps}" if steps != StudyConfig.wm_steps else "")
+            + (f"-sampling-{horizon}" if horizon != StudyConfig.wm_horizon else "")
+            + ("-token-" + "-".join(norm) if norm else "")
         )
 
     @property
@@ -265,9 +267,11 @@ class Study:
             save_every=100,
             horizon=self.cfg.wm_horizon,
         )
+        norm = [n for n in self.cfg.wm_token_norm if tactile or n == "vision"]  # V-WM has no touch to standardize
         cfg = TrainWMConfig(
-            dataset=datasets, out=out, tactile=tactile, resume=resume, init_from=None if resume else init_from
-        )
+            dataset=datasets, out=out, tactile=tactile, resume=resume, init_from=None if resume else init_from,
+            token_norm=norm,
+        )  # fmt: skip
         train_world_model(cfg, train, progress=self.progress)
         return True
 

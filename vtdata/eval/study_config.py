@@ -52,6 +52,9 @@ class StudyConfig:
             --horizon; the paper's 3..5). Up to the context less one (8): from one true frame, as a planner's
             imagination starts. Another number than the default names its own runs and results
             (``runs/vt-sampling-H``, ``sampling-H``).
+        wm_token_norm: Streams each world model standardizes per token (train-wm --token-norm: vision,
+            tactile; the vision-only model takes the vision alone); any names its own runs and results
+            (``runs/vt-token-tactile``, ``token-tactile``).
         continue_steps: Further steps when training continues with the held-out task's demonstrations
             (another number than the default names its own held-out runs and results: ``continue-N``).
         batch_size: World-model windows per step.
@@ -116,6 +119,7 @@ class StudyConfig:
     plan_ranking_trials: int = 10
     wm_steps: int = 2000
     wm_horizon: int = 3
+    wm_token_norm: list[str] = field(default_factory=list, metadata={"choices": ("vision", "tactile")})
     continue_steps: int = 500
     batch_size: int = 16
     val_fraction: float = 0.15
@@ -181,6 +185,10 @@ class StudyConfig:
                 f"wm_horizon must be in 0..{context - 1} (the sampling loss rolls out from at least one of the "
                 f"model's {context} context frames), got {self.wm_horizon}"
             )
+        norm = list(self.wm_token_norm)
+        if any(n not in ("vision", "tactile") for n in norm) or len(set(norm)) < len(norm):
+            raise VtdataError(f"--wm-token-norm {' '.join(norm)}: each of vision, tactile at most once")
+        self.wm_token_norm = [n for n in ("vision", "tactile") if n in norm]  # one order, one run name
         check_frame_sizes(self.scene_hw)
         self.plan_eval_config(self.held_out)  # the planning options, checked as eval-plan checks them
         self.out = Path(self.out)
@@ -211,7 +219,7 @@ class StudyConfig:
 _OPTION_PART = re.compile(
     r"hand-(?:hold|goal)|hand-constant|constant|every-[0-9.e+-]+?s(?=-|$)|phases(?=-|$)|scale-[a-z]+|touch-cost|mpc"
     r"|final-success"
-    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|sampling|continue)-[0-9]+(?=-|$)"
+    r"|(?:std|bound|first|grasp|release|noise|wrist|angle)-[0-9.]+(?:e[+-][0-9]+)?(?=-|$)|(?:population|iterations|horizon|wm|sampling|continue)-[0-9]+(?=-|$)|token(?:-vision)?(?:-tactile)?(?=-|$)"
     r"|(?:objects|place|redemo)-[0-9.]+(?:e[+-][0-9]+)?m(?=-|$)"
 )
 
