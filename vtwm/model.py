@@ -7,6 +7,7 @@ sensors), A action tokens per step (the 30 Hz actions of one 6 Hz step), W model
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import torch
@@ -18,6 +19,16 @@ from vtwm.errors import VtwmError
 
 class ConfigError(VtwmError, ValueError):
     """An invalid world-model setting; the message names the setting and what would be valid."""
+
+
+def check_token_norm(names: Sequence[str], use_tactile: bool = True, label: str = "token_norm") -> tuple[str, ...]:
+    """``names`` (``WMConfig.token_norm``) as a tuple, once each of the streams a model has (vision, and
+    tactile with ``use_tactile``); otherwise a ConfigError naming them, after ``label``."""
+    streams = ("vision", "tactile") if use_tactile else ("vision",)
+    names = tuple(names)
+    if any(n not in streams for n in names) or len(set(names)) < len(names):
+        raise ConfigError(f"{label} {' '.join(names)}: each of {', '.join(streams)} at most once")
+    return names
 
 
 @dataclass
@@ -63,11 +74,7 @@ class WMConfig:
     token_norm: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        self.token_norm = tuple(self.token_norm)  # (a list, from a checkpoint's JSON)
-        streams = ("vision", "tactile") if self.use_tactile else ("vision",)
-        wrong = [s for s in self.token_norm if s not in streams]
-        if wrong or len(set(self.token_norm)) < len(self.token_norm):
-            raise ConfigError(f"token_norm {list(self.token_norm)}: each of {', '.join(streams)} at most once")
+        self.token_norm = check_token_norm(self.token_norm, self.use_tactile)  # (a list, from a checkpoint's JSON)
         for name in ("vision_tokens", "vision_dim", "action_dim", "action_chunk", "width", "depth", "heads", "context"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")

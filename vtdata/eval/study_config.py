@@ -177,7 +177,7 @@ class StudyConfig:
             )
         if min(self.episodes, self.held_out_episodes, self.trials, self.wm_steps, self.encoder_steps, self.workers) < 1:
             raise VtdataError("episodes, held_out_episodes, trials, wm_steps, encoder_steps and workers must be >= 1")
-        from vtwm.model import WMConfig
+        from vtwm.model import ConfigError, WMConfig, check_token_norm
 
         context = WMConfig().context
         if not 0 <= self.wm_horizon < context:
@@ -185,9 +185,10 @@ class StudyConfig:
                 f"wm_horizon must be in 0..{context - 1} (the sampling loss rolls out from at least one of the "
                 f"model's {context} context frames), got {self.wm_horizon}"
             )
-        norm = list(self.wm_token_norm)
-        if any(n not in ("vision", "tactile") for n in norm) or len(set(norm)) < len(norm):
-            raise VtdataError(f"--wm-token-norm {' '.join(norm)}: each of vision, tactile at most once")
+        try:
+            norm = check_token_norm(self.wm_token_norm, label="--wm-token-norm")
+        except ConfigError as error:
+            raise VtdataError(str(error)) from None
         self.wm_token_norm = [n for n in ("vision", "tactile") if n in norm]  # one order, one run name
         check_frame_sizes(self.scene_hw)
         self.plan_eval_config(self.held_out)  # the planning options, checked as eval-plan checks them

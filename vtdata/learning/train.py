@@ -17,7 +17,7 @@ from vtdata.errors import VtdataError
 from vtdata.learning.cache import cache_specs, load_caches
 from vtdata.learning.encoders import tactile_encoders
 from vtwm.diagnostics import imagination_report
-from vtwm.model import PRESETS, WMConfig, preset
+from vtwm.model import PRESETS, ConfigError, WMConfig, check_token_norm, preset
 from vtwm.train import TrainConfig, Trainer
 
 logger = logging.getLogger(__name__)
@@ -60,13 +60,11 @@ class TrainWMConfig:
     token_norm: list[str] = field(default_factory=list, metadata={"choices": ("vision", "tactile")})
 
     def __post_init__(self) -> None:
-        streams = ("vision", "tactile") if self.tactile else ("vision",)
-        wrong = [s for s in self.token_norm if s not in streams]
-        if wrong or len(set(self.token_norm)) < len(self.token_norm):
-            raise VtdataError(
-                f"--token-norm {' '.join(self.token_norm)}: each of {', '.join(streams)} at most once"
-                + (" (the vision-only model has no touch)" if not self.tactile and "tactile" in wrong else "")
-            )
+        try:
+            check_token_norm(self.token_norm, self.tactile, "--token-norm")
+        except ConfigError as error:
+            felt = not self.tactile and "tactile" in self.token_norm
+            raise VtdataError(str(error) + (" (the vision-only model has no touch)" if felt else "")) from None
         if not self.dataset:
             raise VtdataError("train-wm needs at least one --dataset")
         self.plan_outcomes = [Path(p) for p in self.plan_outcomes]
